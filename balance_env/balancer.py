@@ -1,0 +1,192 @@
+"""The balancer: phase 1 (referential COG) then phase 2 (whole-body solve), per tick.
+
+:class:`Balancer` holds its own **nominal** model of the robot (from the
+:class:`RobotSpec`), separate from the simulated world, so the world may differ from
+what the controller believes (the paper's "modelization errors").  Each 1 ms tick it
+takes the measured state and two pattern samples (this tick's, for phase 1, and the
+next tick's, for phase 2) and returns ``ʳᵉᶠθ_{i+1}`` with a :class:`BalancerRecord`.
+
+Support foot rule: in single support, the supporting sole; in double support, the sole
+nearer the pattern's ZMP (ties: the right).  Phase 1's state is kept in world
+coordinates, so it is continuous across a switch of the support foot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from .pattern import PatternSample
+from .phase1 import PendulumGains, ReferentialCOG
+from .phase2 import WholeBodySolver
+from .robot import RobotSpec
+from .sensors import Measurement
+from .support import support_polygon
+
+__all__ = ["BalancerConfig", "BalancerRecord", "Balancer", "support_side"]
+
+
+@dataclasses.dataclass(frozen=True)
+class BalancerConfig:
+    """How a balancer is built.
+
+    Attributes:
+        joints: a joint group (``whole_body``, ``legs``, ``ankles``, ``arms``) or a
+            sequence of joint names: the joints that take part in phase 2.
+        gains: phase-1 gains; default :meth:`PendulumGains.critically_damped` at the
+            standing COG height.
+        weights: the diagonal of ``W`` (n,); default all ones.
+        clamp_zmp: clamp the referential ZMP to the support polygon (a variant; the
+            paper's law is unclamped).
+        contact_guard: the engineered variant's response to a rotating sole (see
+            :class:`Balancer`); off in the paper's method.
+        velocity_source: phase 1's carried displacement, ``reference`` (default) or
+            ``measured`` (unstable with position servos; kept for comparison).
+        limit_margin: how far inside the joint limits phase 2 keeps the joints (rad).
+    """
+
+    joints: str | Sequence[str] = "whole_body"
+    gains: PendulumGains | None = None
+    weights: tuple[float, ...] | None = None
+    clamp_zmp: bool = False
+    contact_guard: bool = False
+    velocity_source: str = "reference"
+    limit_margin: float = float(np.deg2rad(1.0))
+    guard_margin: float = 0.006
+    guard_release: float = 0.05
+
+
+class BalancerRecord(NamedTuple):
+    dx: np.ndarray
+    """Referential COG displacement for the next tick (3,)."""
+    com_ref: np.ndarray
+    """Kinematic COG of ʳᵉᶠθ_i (world, support sole at its pattern pose)."""
+    zmp_ref: np.ndarray
+    fz_ref: float
+    residual: float
+    limited: np.ndarray
+    support: str
+    guarded: bool
+
+
+def support_side(sample: PatternSample) -> str:
+    """The support sole for phase 2 (see the module docstring)."""
+    if sample.support != "double":
+        return sample.support
+    p = sample.feet.pos
+    dr = np.sum((p[0, :2] - sample.zmp[:2]) ** 2)
+    dl = np.sum((p[1, :2] - sample.zmp[:2]) ** 2)
+    return "left" if dl < dr else "right"
+
+
+class Balancer:
+    """The COG-Jacobian balancer for one robot.
+
+    **Contact guard** (``BalancerConfig.contact_guard``, the engineered variant).  The
+    COG Jacobian assumes the support sole is fixed to the ground.  When a push tips the
+    robot onto a sole edge, the measured ZMP reaches that edge and the sole rotates;
+    the COG can then only be decelerated by the ground reaction, not by internal
+    motion, and the paper's law (which sees the COG run away and moves it further to
+    keep the ZMP where the pattern wants it) turns the ankles and speeds up the fall.
+    While the measured ZMP is within ``guard_margin`` of the support polygon's edge,
+    the guard therefore stops modifying the motion: phase 1's carried displacement is
+    zeroed and its COG target is the referential COG itself, so ʳᵉᶠθ holds still (the
+    robot acts as a stiff statue, the strongest posture on a tipping sole).  When the
+    ZMP is back inside by ``guard_release`` of the sole length the guard releases and
+    the ordinary law resumes from rest.
+    """
+
+    def __init__(self, spec: RobotSpec, config: BalancerConfig | None = None, *, model=None, dt: float = 0.001):
+        self.spec = spec
+        self.config = config = config or BalancerConfig()
+        if isinstance(config.joints, str):
+            joints = spec.joint_group(config.joints)
+        else:
+            joints = spec.joint_index(list(config.joints))
+        self.joints = joints
+        self.nominal_gains = config.gains or PendulumGains.critically_damped(self._stand_com_height())
+        self.phase1 = ReferentialCOG(spec.total_mass, self.nominal_gains, dt,
+                                     clamp=config.clamp_zmp, velocity_source=config.velocity_source)
+        weights = np.ones(spec.n_joints) if config.weights is None else np.asarray(config.weights, dtype=float)
+        self.nominal_weights = weights
+        self.phase2 = WholeBodySolver(spec, joints, weights, limit_margin=config.limit_margin, model=model)
+        self.theta_ref = spec.stand_joint_angles.copy()
+        self.guarded = False
+        self._polygon_key = None
+        self._polygon = None
+
+    def _stand_com_height(self) -> float:
+        from .pattern import standing_pattern
+
+        p = standing_pattern(self.spec)
+        return float(p.com[0, 2] - p.zmp[0, 2])
+
+    # ------------------------------------------------------------------ knobs
+    def set_gains(self, gains: PendulumGains) -> None:
+        self.phase1.set_gains(gains)
+
+    def set_weights(self, weights: np.ndarray) -> None:
+        self.phase2.set_weights(weights)
+
+    # ------------------------------------------------------------------ loop
+    def reset(self, meas: Measurement, sample: PatternSample) -> None:
+        """Start at rest from the measured state: ʳᵉᶠθ = measured angles."""
+        self.theta_ref = np.clip(np.asarray(meas.theta, dtype=float), self.phase2.lo, self.phase2.hi)
+        self.phase1.reset(meas.com, sample.com)
+        self.guarded = False
+
+    def polygon(self, sample: PatternSample) -> np.ndarray:
+        """The pattern's support polygon at ``sample`` (cached while it is unchanged)."""
+        key = (sample.support, sample.feet.pos.tobytes())
+        if key != self._polygon_key:
+            contact = {"double": (True, True), "right": (True, False), "left": (False, True)}[sample.support]
+            self._polygon = support_polygon(sample.feet.pos, sample.feet.rot, self.spec.sole_half_extents, contact)
+            self._polygon_key = key
+        return self._polygon
+
+    def step(
+        self,
+        meas: Measurement,
+        now: PatternSample,
+        nxt: PatternSample,
+        dx_residual: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, BalancerRecord]:
+        """One tick.  ``dx_residual`` (3,), if given, is added to phase 1's COG
+        displacement before phase 2 (the residual action of the environment)."""
+        need_polygon = self.config.clamp_zmp or self.config.contact_guard
+        polygon = self.polygon(now) if need_polygon else None
+        com_cmd = now.com
+        if self.config.contact_guard:
+            self._update_guard(meas, polygon)
+        if self.guarded:
+            # hold: no carried motion, target = where the COG is (no PD pull)
+            self.phase1.reset(meas.com, meas.com)
+            com_cmd = meas.com
+        p1 = self.phase1.step(meas.com, com_cmd, now.zmp, now.fz, polygon)
+        dx = p1.dx
+        if self.guarded:
+            dx = np.zeros(3)
+            self.phase1.dx = dx
+        if dx_residual is not None:
+            dx = dx + dx_residual
+        support = support_side(nxt)
+        theta_cmd = nxt.theta if not self.guarded else self.theta_ref
+        p2 = self.phase2.solve(self.theta_ref, theta_cmd, dx, support, nxt.feet)
+        self.theta_ref = p2.theta_ref
+        rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
+        return self.theta_ref, rec
+
+    def _update_guard(self, meas: Measurement, polygon: np.ndarray) -> None:
+        from .support import edge_margin
+
+        if not np.isfinite(meas.zmp[0]):
+            self.guarded = True
+            return
+        margin = edge_margin(polygon, meas.zmp)
+        if self.guarded:
+            if margin > self.config.guard_release * float(np.min(self.spec.sole_half_extents)):
+                self.guarded = False
+        elif margin < self.config.guard_margin:
+            self.guarded = True

@@ -1,0 +1,141 @@
+"""Pre-designed motion patterns: what the balancer modifies.
+
+A :class:`Pattern` is a table sampled every control tick: ``ᶜᵐᵈθ`` (T, n), ``ᶜᵐᵈx_G``
+(T, 3), ``ᶜᵐᵈx_Z`` (T, 3), ``ᶜᵐᵈf_z`` (T,), the support phase (T,) and both sole poses
+(T, 2, 3) / (T, 2, 3, 3).  Past its end it either holds its last sample or loops.
+It is saved to and loaded from an ``.npz`` file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+from pathlib import Path
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from .phase2 import FootTargets
+from .robot import RobotSpec
+
+__all__ = ["SUPPORT_PHASES", "PatternSample", "Pattern", "standing_pattern"]
+
+#: Support phase codes stored in a pattern.
+SUPPORT_PHASES = ("double", "right", "left")
+G = 9.81
+
+
+class PatternSample(NamedTuple):
+    t: float
+    theta: np.ndarray
+    com: np.ndarray
+    zmp: np.ndarray
+    fz: float
+    support: str
+    feet: FootTargets
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Pattern:
+    dt: float
+    theta: np.ndarray
+    com: np.ndarray
+    zmp: np.ndarray
+    fz: np.ndarray
+    support: np.ndarray
+    foot_pos: np.ndarray
+    foot_rot: np.ndarray
+    end: str = "hold"
+    joint_names: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        T = len(self.theta)
+        if T == 0:
+            raise ValueError("a pattern needs at least one sample")
+        shapes = dict(com=(T, 3), zmp=(T, 3), fz=(T,), support=(T,), foot_pos=(T, 2, 3), foot_rot=(T, 2, 3, 3))
+        for k, shp in shapes.items():
+            if np.shape(getattr(self, k)) != shp:
+                raise ValueError(f"pattern field {k!r} has shape {np.shape(getattr(self, k))}, expected {shp}")
+        if self.end not in ("hold", "loop"):
+            raise ValueError(f"pattern end must be 'hold' or 'loop', got {self.end!r}")
+        for f in ("theta", "com", "zmp", "fz", "support", "foot_pos", "foot_rot"):
+            getattr(self, f).setflags(write=False)
+
+    def __len__(self) -> int:
+        return len(self.theta)
+
+    @property
+    def duration(self) -> float:
+        return len(self) * self.dt
+
+    def index(self, tick: int) -> int:
+        n = len(self)
+        if self.end == "loop":
+            return tick % n
+        return min(tick, n - 1)
+
+    def sample(self, tick: int) -> PatternSample:
+        k = self.index(tick)
+        return PatternSample(
+            t=tick * self.dt,
+            theta=self.theta[k],
+            com=self.com[k],
+            zmp=self.zmp[k],
+            fz=float(self.fz[k]),
+            support=SUPPORT_PHASES[int(self.support[k])],
+            feet=FootTargets(self.foot_pos[k], self.foot_rot[k]),
+        )
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> None:
+        """Write an ``.npz`` atomically (a crash never leaves half a file)."""
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+        os.close(fd)
+        try:
+            np.savez(tmp, dt=self.dt, theta=self.theta, com=self.com, zmp=self.zmp, fz=self.fz,
+                     support=self.support, foot_pos=self.foot_pos, foot_rot=self.foot_rot,
+                     end=self.end, joint_names=np.array(self.joint_names))
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Pattern":
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"pattern file not found: {path}")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                return cls(dt=float(z["dt"]), theta=z["theta"], com=z["com"], zmp=z["zmp"], fz=z["fz"],
+                           support=z["support"], foot_pos=z["foot_pos"], foot_rot=z["foot_rot"],
+                           end=str(z["end"]), joint_names=tuple(str(s) for s in z["joint_names"]))
+        except (KeyError, ValueError, OSError) as exc:
+            raise ValueError(f"{path} is not a valid pattern file: {exc}") from exc
+
+
+def standing_pattern(spec: RobotSpec, dt: float = 0.001) -> Pattern:
+    """The standing posture held: one sample, held forever."""
+    model = spec.make_model()
+    data = mujoco.MjData(model)
+    data.qpos[:] = spec.stand_qpos
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    com = data.subtree_com[spec.root_body_id].copy()
+    sids = list(spec.sole_site_ids)
+    zmp = np.array([com[0], com[1], float(np.mean(data.site_xpos[sids, 2]))])
+    return Pattern(
+        dt=dt,
+        theta=spec.stand_joint_angles[None].copy(),
+        com=com[None],
+        zmp=zmp[None],
+        fz=np.array([spec.total_mass * G]),
+        support=np.array([0], dtype=np.int8),
+        foot_pos=data.site_xpos[sids].copy()[None],
+        foot_rot=data.site_xmat[sids].reshape(2, 3, 3).copy()[None],
+        end="hold",
+        joint_names=spec.joint_names,
+    )

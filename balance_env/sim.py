@@ -1,0 +1,149 @@
+"""The simulated world: a robot on a floor, its position servos, and pushes.
+
+One tick (1 ms) of :meth:`Simulation.step` is ``mj_step1`` (positions and velocities
+of the current state), the controller's measurement and command, then ``mj_step2``
+(actuation, contacts, integration).  Splitting the step this way gives the controller
+the current state without a second ``mj_forward``.  A push is an external force at a
+point of the trunk, held for a whole number of ticks so that its impulse is exact.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import mujoco
+import numpy as np
+
+from .robot import RobotSpec
+from .sensors import Measurement, measure
+
+__all__ = ["Push", "Simulation", "SimulationUnstable", "fallen"]
+
+_BAD_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+class SimulationUnstable(RuntimeError):
+    """The physics produced NaN/inf or MuJoCo flagged a bad state."""
+
+
+class Push(NamedTuple):
+    """An impulsive push: ``impulse`` (N·s, world frame) spread over ``duration``
+    seconds from time ``start``, applied at the trunk point ``offset`` (trunk frame,
+    m; the default is the trunk origin, near COG height)."""
+
+    start: float
+    impulse: tuple[float, float, float]
+    duration: float = 0.05
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class Simulation:
+    """A robot in its world.  ``model`` may differ from ``spec``'s nominal model
+    (perturbed masses); it must have the same joints, bodies and sites."""
+
+    def __init__(self, spec: RobotSpec, model: mujoco.MjModel | None = None):
+        self.spec = spec
+        self.model = model if model is not None else spec.make_model()
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep)
+        self._pushes: list[Push] = []
+        self._push_ticks: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+        self.tick = 0
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self, qpos: np.ndarray | None = None, qvel: np.ndarray | None = None) -> None:
+        """Back to ``qpos`` (default: the standing posture) at rest, no pushes."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self.spec.stand_qpos if qpos is None else qpos
+        if qvel is not None:
+            self.data.qvel[:] = qvel
+        self.data.ctrl[self.spec.actuator_ids] = self.data.qpos[self.spec.qpos_adr]
+        self.tick = 0
+        self._pushes.clear()
+        self._push_ticks.clear()
+        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_step1(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        return self.tick * self.dt
+
+    def measure(self) -> Measurement:
+        """The current state (valid between steps)."""
+        return measure(self.spec, self.model, self.data)
+
+    # ------------------------------------------------------------------ pushes
+    def schedule_push(self, push: Push) -> None:
+        """Apply ``push`` at its start time (rounded to the tick)."""
+        if push.duration <= 0:
+            raise ValueError(f"push duration must be > 0 s, got {push.duration}")
+        impulse = np.asarray(push.impulse, dtype=float)
+        if impulse.shape != (3,) or not np.all(np.isfinite(impulse)):
+            raise ValueError(f"push impulse must be 3 finite numbers (N·s), got {push.impulse!r}")
+        n = max(1, int(round(push.duration / self.dt)))
+        t0 = int(round(push.start / self.dt))
+        self._pushes.append(push)
+        self._push_ticks.append((t0, t0 + n, impulse / (n * self.dt), np.asarray(push.offset, dtype=float)))
+
+    @property
+    def pushes(self) -> tuple[Push, ...]:
+        return tuple(self._pushes)
+
+    def _apply_pushes(self) -> None:
+        xfrc = self.data.xfrc_applied
+        b = self.spec.trunk_body_id
+        xfrc[b] = 0.0
+        for t0, t1, force, offset in self._push_ticks:
+            if t0 <= self.tick < t1:
+                point = self.data.xpos[b] + self.data.xmat[b].reshape(3, 3) @ offset
+                xfrc[b, :3] += force
+                xfrc[b, 3:] += np.cross(point - self.data.xipos[b], force)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, ctrl: np.ndarray) -> None:
+        """Send joint targets ``ctrl`` (``spec.joint_names`` order) and advance 1 tick.
+
+        Raises :class:`SimulationUnstable` if the state goes non-finite or MuJoCo flags
+        a bad acceleration/position/velocity."""
+        self.data.ctrl[self.spec.actuator_ids] = ctrl
+        if self._push_ticks:
+            self._apply_pushes()
+        mujoco.mj_step2(self.model, self.data)
+        self.tick += 1
+        mujoco.mj_step1(self.model, self.data)
+        if any(self.data.warning[w].number for w in _BAD_WARNINGS) or not (
+            np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()
+        ):
+            raise SimulationUnstable(f"simulation unstable at t = {self.time:.3f} s")
+
+    def run(self, controller: Callable[[Measurement], np.ndarray], duration: float,
+            callback: Callable[["Simulation", Measurement, np.ndarray], bool | None] | None = None) -> None:
+        """Run ``controller`` (measurement → joint targets) for ``duration`` seconds.
+        ``callback(sim, measurement, ctrl)`` is called every tick; returning True stops."""
+        for _ in range(int(round(duration / self.dt))):
+            meas = self.measure()
+            ctrl = controller(meas)
+            if callback is not None and callback(self, meas, ctrl):
+                return
+            self.step(ctrl)
+
+
+def fallen(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData, nominal_trunk_z: float) -> bool:
+    """The documented fall rule: trunk below 60 % of its nominal height, trunk tilted
+    more than 45°, or any geom other than the soles' touching the floor."""
+    b = spec.trunk_body_id
+    if data.xpos[b][2] < 0.6 * nominal_trunk_z:
+        return True
+    if data.xmat[b][8] < np.cos(np.deg2rad(45.0)):  # z-axis of the trunk vs world z
+        return True
+    feet = spec.foot_body_ids
+    for c in data.contact[: data.ncon]:
+        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
+        if b1 == 0 and b2 not in feet or b2 == 0 and b1 not in feet:
+            return True
+    return False

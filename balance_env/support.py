@@ -1,0 +1,126 @@
+"""Support polygons, clamping a point into one, and the capture-point push bound.
+
+A sole is the rectangle ``±half_extents`` about its sole site in the site's frame.
+The support polygon is the convex hull of the soles in contact, projected on the
+ground (counter-clockwise vertices).  ``J_cap`` is the largest horizontal impulse a
+linear inverted pendulum can absorb without stepping (method.md §6):
+
+    J_cap(u) = m ω d(u),   ω = sqrt(g / z_G),
+
+with ``d(u)`` the distance from the COG's ground projection to the polygon's edge
+along the push direction ``u``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "sole_corners",
+    "convex_hull",
+    "support_polygon",
+    "inside",
+    "clamp_to_polygon",
+    "edge_margin",
+    "ray_distance",
+    "capture_impulse",
+]
+
+
+def sole_corners(pos: np.ndarray, rot: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Ground-projected (x, y) corners (4, 2) of a sole rectangle."""
+    hx, hy = half
+    local = np.array([[hx, hy, 0.0], [-hx, hy, 0.0], [-hx, -hy, 0.0], [hx, -hy, 0.0]])
+    return (pos + local @ np.asarray(rot).T)[:, :2]
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain) of 2-D points."""
+    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def support_polygon(sole_pos, sole_rot, half_extents, in_contact=(True, True)) -> np.ndarray:
+    """Support polygon (k, 2) of the soles flagged ``in_contact`` ((right, left))."""
+    corners = [sole_corners(sole_pos[k], sole_rot[k], half_extents[k]) for k in range(2) if in_contact[k]]
+    if not corners:
+        raise ValueError("no sole in contact: there is no support polygon")
+    return convex_hull(np.vstack(corners))
+
+
+def _edges(poly: np.ndarray):
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    d = b - a
+    n = np.stack([d[:, 1], -d[:, 0]], axis=1)  # outward normal for a CCW polygon
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return a, b, n
+
+
+def edge_margin(poly: np.ndarray, p: np.ndarray) -> float:
+    """Signed distance from ``p`` to the polygon's boundary: positive inside."""
+    a, _, n = _edges(poly)
+    return float(np.min(np.einsum("ij,ij->i", a - np.asarray(p)[:2], n)))
+
+
+def inside(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> bool:
+    """Is ``p`` inside the polygon by at least ``margin``?"""
+    return edge_margin(poly, p) >= margin
+
+
+def clamp_to_polygon(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """The point of the polygon, shrunk by ``margin``, nearest to ``p`` (x, y)."""
+    p = np.asarray(p, dtype=float)[:2]
+    a, b, n = _edges(poly)
+    shrunk_a = a - margin * n
+    shrunk_b = b - margin * n
+    if np.min(np.einsum("ij,ij->i", shrunk_a - p, n)) >= 0.0:
+        return p.copy()
+    best, best_d = p, np.inf
+    for k in range(len(poly)):
+        # nearest point of each shrunk edge; the shrunk polygon is convex, so the
+        # nearest point on the boundary that satisfies all half-planes is the answer
+        d = shrunk_b[k] - shrunk_a[k]
+        t = np.clip(np.dot(p - shrunk_a[k], d) / max(np.dot(d, d), 1e-18), 0.0, 1.0)
+        q = shrunk_a[k] + t * d
+        if np.min(np.einsum("ij,ij->i", shrunk_a - q, n)) >= -1e-12:
+            dist = np.linalg.norm(q - p)
+            if dist < best_d:
+                best, best_d = q, dist
+    return np.array(best)
+
+
+def ray_distance(poly: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> float:
+    """Distance from ``origin`` (inside) along the unit ``direction`` to the boundary."""
+    o = np.asarray(origin, dtype=float)[:2]
+    u = np.asarray(direction, dtype=float)[:2]
+    u = u / np.linalg.norm(u)
+    a, _, n = _edges(poly)
+    best = np.inf
+    for k in range(len(poly)):
+        un = np.dot(u, n[k])
+        if un > 1e-12:
+            best = min(best, np.dot(a[k] - o, n[k]) / un)
+    return float(best)
+
+
+def capture_impulse(poly: np.ndarray, com: np.ndarray, direction: np.ndarray, mass: float,
+                    g: float = 9.81, ground_z: float = 0.0) -> float:
+    """``J_cap`` (N·s) for a horizontal push along ``direction`` (method.md §6)."""
+    omega = np.sqrt(g / (com[2] - ground_z))
+    return float(mass * omega * max(ray_distance(poly, com, direction), 0.0))
