@@ -45,6 +45,16 @@ class BalancerConfig:
         velocity_source: phase 1's carried displacement, ``reference`` (default) or
             ``measured`` (unstable with position servos; kept for comparison).
         limit_margin: how far inside the joint limits phase 2 keeps the joints (rad).
+        com_frame: the frame the measured COG is taken in before phase 1 sees it.
+            ``support_sole`` (default): the COG relative to the actual support sole,
+            placed at the sole's pattern pose: the fixed-foot frame the COG Jacobian
+            assumes (what joint encoders measure on a robot that assumes its support
+            foot is flat).  ``world``: the COG in the world (what an IMU-aided
+            estimate measures); it also sees the whole robot tipping over a sole
+            edge, which the fixed-foot model cannot act on (method.md §7, and the
+            ``cog_jacobian_world`` controller).
+        guard_margin, guard_release: the contact guard's thresholds (m; fraction of
+            the sole's smaller half-extent).
     """
 
     joints: str | Sequence[str] = "whole_body"
@@ -54,6 +64,7 @@ class BalancerConfig:
     contact_guard: bool = False
     velocity_source: str = "reference"
     limit_margin: float = float(np.deg2rad(1.0))
+    com_frame: str = "support_sole"
     guard_margin: float = 0.006
     guard_release: float = 0.05
 
@@ -158,6 +169,12 @@ class Balancer:
         need_polygon = self.config.clamp_zmp or self.config.contact_guard
         polygon = self.polygon(now) if need_polygon else None
         com_cmd = now.com
+        if self.config.com_frame not in ("support_sole", "world"):
+            raise ValueError(f"com_frame must be 'support_sole' or 'world', got {self.config.com_frame!r}")
+        if self.config.com_frame == "support_sole":
+            k = 0 if support_side(now) == "right" else 1
+            com = now.feet.pos[k] + now.feet.rot[k] @ (meas.sole_rot[k].T @ (meas.com - meas.sole_pos[k]))
+            meas = meas._replace(com=com)
         if self.config.contact_guard:
             self._update_guard(meas, polygon)
         if self.guarded:

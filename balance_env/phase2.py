@@ -33,9 +33,9 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from .kinematics import KinematicsWorkspace, forward_kinematics, rotation_error, skew
+from .kinematics import forward_kinematics, rotation_error
 from .robot import RobotSpec
-from .wls import constrained_wls
+from .wls import _solve
 
 __all__ = ["Phase2Result", "WholeBodySolver", "FootTargets"]
 
@@ -82,13 +82,16 @@ class WholeBodySolver:
         limit_margin: float = np.deg2rad(1.0),
         foot_gain: float = 1.0,
         model: mujoco.MjModel | None = None,
-        eps: float = 1e-10,
-        max_damping: float = 1e-8,
+        eps: float = 1e-7,
+        max_damping: float = 1e-6,
     ):
         self.spec = spec
         self.model = model if model is not None else spec.nominal_model
         self.data = mujoco.MjData(self.model)
-        self.ws = KinematicsWorkspace(self.model)
+        nv = self.model.nv
+        self._P = np.zeros((9, nv))
+        self._Q = np.zeros((9, nv))
+        self._scratch = np.zeros((3, nv))
         n = spec.n_joints
         self.joints = np.arange(n) if joints is None else np.asarray(joints, dtype=int)
         if self.joints.size == 0 or np.any(self.joints < 0) or np.any(self.joints >= n):
@@ -102,7 +105,11 @@ class WholeBodySolver:
         self._fq = int(self.model.jnt_qposadr[fj])
         self.data.qpos[:] = spec.stand_qpos
         self.data.qpos[self._fq: self._fq + 7] = [0, 0, 0, 1, 0, 0, 0]
-        self._dof = spec.dof_adr
+        d = spec.dof_adr
+        contiguous = bool(np.all(np.diff(d) == 1))
+        self._dof = slice(int(d[0]), int(d[-1]) + 1) if contiguous else d
+        self._free = np.zeros(n, dtype=bool)
+        self._free[self.joints] = True
         self._qadr = spec.qpos_adr
         self.A = np.empty((9, n))
         self.b = np.empty(9)
@@ -120,36 +127,44 @@ class WholeBodySolver:
         support: str,
         feet: FootTargets,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(J_U, u, com_kin)`` at ``theta`` with the support sole at its target pose:
-        J_U (9, n) = [J_G; J_rel], u = [Δx_G; c], all world frame."""
-        spec, model, data, ws = self.spec, self.model, self.data, self.ws
-        k = 0 if support == "right" else 1
-        if support not in ("right", "left"):
+        """``(J_U, u, com_kin)`` at ``theta`` with the support sole at its target pose.
+
+        ``J_U`` (9, n) = [J_G; J_rel] and ``u`` = [Δx_G; c] are expressed in the frame
+        of the controller's model data (floating base at the origin); the solution Δθ
+        does not depend on the frame.  ``com_kin`` is the world COG of ``theta``.
+
+        ``J_G = J_com − J_F(x_G)``, where ``J_F(x_G)`` is the Jacobian of the point of
+        the support sole's body that coincides with the COG: the same as
+        ``J_com − J_F + [x_G − p_F]× J_Fω``, in one MuJoCo call."""
+        spec, model, data = self.spec, self.model, self.data
+        if support == "right":
+            k = 0
+        elif support == "left":
+            k = 1
+        else:
             raise ValueError(f"support must be 'right' or 'left', got {support!r}")
         data.qpos[self._qadr] = theta
         forward_kinematics(model, data)
         sf, so = spec.sole_site_ids[k], spec.sole_site_ids[1 - k]
-        mujoco.mj_jacSubtreeCom(model, data, ws.jac_com, spec.root_body_id)
-        mujoco.mj_jacSite(model, data, ws.jacp_f, ws.jacr_f, sf)
-        mujoco.mj_jacSite(model, data, ws.jacp_o, ws.jacr_o, so)
-        p_f = data.site_xpos[sf]
-        R_f = data.site_xmat[sf].reshape(3, 3)
+        fb = spec.foot_body_ids[k]
+        P, Q = self._P, self._Q
         x_g = data.subtree_com[spec.root_body_id]
         p_o = data.site_xpos[so]
-        # the map that puts the support sole at its target pose
-        R_t = feet.rot[k] @ R_f.T
-        d = self._dof
-        jfr = ws.jacr_f[:, d]
-        A = self.A
-        A[0:3] = R_t @ (ws.jac_com[:, d] - ws.jacp_f[:, d] + skew(x_g - p_f) @ jfr)
-        A[3:6] = R_t @ (ws.jacp_o[:, d] - ws.jacp_f[:, d] + skew(p_o - p_f) @ jfr)
-        A[6:9] = R_t @ (ws.jacr_o[:, d] - jfr)
+        p_f = data.site_xpos[sf]
+        mujoco.mj_jacSubtreeCom(model, data, P[0:3], spec.root_body_id)
+        mujoco.mj_jacSite(model, data, P[3:6], P[6:9], so)
+        mujoco.mj_jac(model, data, Q[0:3], Q[6:9], x_g, fb)
+        mujoco.mj_jac(model, data, Q[3:6], self._scratch, p_o, fb)
+        np.subtract(P[:, self._dof], Q[:, self._dof], out=self.A)
+        # world <- model-data frame: the map that puts the support sole at its target
+        R_f = data.site_xmat[sf].reshape(3, 3)
+        R_tT = R_f @ feet.rot[k].T  # (R_fw R_fᵀ)ᵀ
         b = self.b
-        b[0:3] = dx_com
-        b[3:6] = self.foot_gain * ((feet.pos[1 - k] - feet.pos[k]) - R_t @ (p_o - p_f))
-        b[6:9] = self.foot_gain * rotation_error(feet.rot[1 - k], R_t @ data.site_xmat[so].reshape(3, 3))
-        com_kin = feet.pos[k] + R_t @ (x_g - p_f)
-        return A, b, com_kin
+        b[0:3] = R_tT @ dx_com
+        b[3:6] = self.foot_gain * (R_tT @ (feet.pos[1 - k] - feet.pos[k]) - (p_o - p_f))
+        b[6:9] = self.foot_gain * rotation_error(R_tT @ feet.rot[1 - k], data.site_xmat[so].reshape(3, 3))
+        com_kin = feet.pos[k] + R_tT.T @ (x_g - p_f)
+        return self.A, b, com_kin
 
     def solve(
         self,
@@ -162,30 +177,36 @@ class WholeBodySolver:
         """``ʳᵉᶠθ_{i+1}`` from base ``theta`` (θ_i), the pattern's next angles, the
         referential COG displacement, the support side and the pattern's sole poses."""
         A, b, com_kin = self.constraint_system(theta, dx_com, support, feet)
-        n = self.spec.n_joints
-        target = np.clip(theta_cmd_next, self.lo, self.hi)
+        lo, hi = self.lo, self.hi
+        target = np.minimum(np.maximum(theta_cmd_next, lo), hi)
         dtheta = target - theta  # joints outside the set follow the (limit-clamped) pattern
-        free = np.zeros(n, dtype=bool)
-        free[self.joints] = True
+        free = self._free.copy()
         limited: list[int] = []
         residual, lam = 0.0, 0.0
-        for _ in range(n + 1):
+        for _ in range(self.spec.n_joints + 1):
             idx = np.flatnonzero(free)
             if idx.size == 0:
                 residual = float(np.max(np.abs(A @ dtheta - b)))
                 break
-            fixed = ~free
-            rhs = b - A[:, fixed] @ dtheta[fixed]
-            res = constrained_wls(dtheta[idx], self.w_inv[idx], A[:, idx], rhs,
-                                  eps=self.eps, max_damping=self.max_damping)
+            if idx.size == free.size:
+                rhs, Ai = b, A
+            else:
+                fixed = ~free
+                rhs = b - A[:, fixed] @ dtheta[fixed]
+                Ai = A[:, idx]
+            res = _solve(dtheta[idx], self.w_inv[idx], Ai, rhs, self.eps, self.max_damping)
             new = theta[idx] + res.x
-            over = (new > self.hi[idx]) | (new < self.lo[idx])
+            high, low = new > hi[idx], new < lo[idx]
             residual, lam = res.residual, res.damping
-            if not over.any():
+            if not (high.any() or low.any()):
                 dtheta[idx] = res.x
                 break
-            for j in idx[over]:
-                dtheta[j] = (self.hi[j] if theta[j] + res.x[idx.tolist().index(j)] > self.hi[j] else self.lo[j]) - theta[j]
+            for j in idx[high]:
+                dtheta[j] = hi[j] - theta[j]
+                free[j] = False
+                limited.append(int(j))
+            for j in idx[low]:
+                dtheta[j] = lo[j] - theta[j]
                 free[j] = False
                 limited.append(int(j))
         return Phase2Result(theta + dtheta, residual, np.array(sorted(limited), dtype=int), com_kin, lam)

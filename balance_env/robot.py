@@ -1,11 +1,11 @@
 """The robot description: everything the controller needs to know about a humanoid,
 read from its MJCF and nowhere else.
 
-:class:`RobotSpec` is immutable.  It holds the (possibly completed) MJCF text and the
+:class:`RobotSpec` is immutable.  It holds the compiled (possibly completed) model and the
 names and indices the controller uses: the actuated joints in order, the trunk, the two
 feet and their sole sites, the sole rectangles, the sole force sensors, limits, masses
-and a standing posture.  Every simulation or controller builds its own ``MjModel``
-from it with :meth:`RobotSpec.make_model` (the world may then be perturbed without
+and a standing posture.  Every simulation or controller gets its own copy of the compiled ``MjModel``
+with :meth:`RobotSpec.make_model` (the world may then be perturbed without
 touching the controller's nominal model).
 
 :func:`hoap1` is the built-in Fujitsu HOAP-1.  :meth:`RobotSpec.from_mjcf` builds a spec
@@ -16,6 +16,7 @@ standing posture computed by IK).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 from pathlib import Path
@@ -31,6 +32,8 @@ __all__ = [
     "HOAP1_XML",
     "HOAP1_JOINTS",
     "hoap1",
+    "biped25",
+    "BIPED25_XML",
 ]
 
 ASSETS = Path(__file__).resolve().parent / "assets"
@@ -73,7 +76,7 @@ class RobotSpec:
     """
 
     name: str
-    xml: str
+    template: mujoco.MjModel = dataclasses.field(repr=False)
     trunk: str
     feet: tuple[str, str]
     soles: tuple[str, str]
@@ -95,6 +98,7 @@ class RobotSpec:
     sole_half_extents: np.ndarray = dataclasses.field(repr=False, default=None)
     fsr_site_pos: tuple[np.ndarray, np.ndarray] = dataclasses.field(repr=False, default=None)
     fsr_adr: tuple[np.ndarray, np.ndarray] = dataclasses.field(repr=False, default=None)
+    fsr_site_ids: tuple[np.ndarray, np.ndarray] = dataclasses.field(repr=False, default=None)
     body_masses: Mapping[str, float] = dataclasses.field(repr=False, default=None)
     total_mass: float = 0.0
     stand_qpos: np.ndarray = dataclasses.field(repr=False, default=None)
@@ -119,8 +123,9 @@ class RobotSpec:
             trunk: the floating-base body (it must carry a free joint).
             feet: (right, left) foot bodies.
             soles: (right, left) sites at the sole centres, on the bottom face; when
-                omitted, sites ``<foot>_sole_site`` are added at the centre of the bottom
-                face of each foot's lowest box geom.
+                omitted, the site of the foot body at the centre of the bottom face of
+                its lowest box geom is used, or one named ``<foot>_sole_site`` is added
+                there.
             joint_names: the actuated joints in controller order; default: every hinge
                 of the robot in model order.
             stand_seed: joint angles (rad) that seed the standing-posture IK.  When the
@@ -187,8 +192,7 @@ class RobotSpec:
                 raise RobotSpecError(f"joint {j!r} has no range; a position servo needs one")
             act = mjspec.add_actuator(name=j, target=j, trntype=mujoco.mjtTrn.mjTRN_JOINT)
             act.set_to_position(kp=DEFAULT_SERVO["kp"], kv=DEFAULT_SERVO["kv"])
-            act.ctrlrange = js.range
-            act.ctrllimited = 1
+            act.inheritrange = 1.0  # ctrlrange = the joint's range (in the file's angle unit)
             act.forcerange = [-DEFAULT_SERVO["forcerange"], DEFAULT_SERVO["forcerange"]]
             act.forcelimited = 1
             if js.armature == 0:
@@ -198,14 +202,17 @@ class RobotSpec:
         if soles is None:
             soles = []
             for f in feet:
-                site_name = f"{f}_sole_site"
-                if site_name not in [s.name for s in mjspec.sites]:
-                    pos = _sole_centre(model0, mujoco.mj_name2id(model0, mujoco.mjtObj.mjOBJ_BODY, f))
+                fid = mujoco.mj_name2id(model0, mujoco.mjtObj.mjOBJ_BODY, f)
+                pos = _sole_centre(model0, fid)
+                existing = [model0.site(i).name for i in range(model0.nsite)
+                            if model0.site_bodyid[i] == fid and np.linalg.norm(model0.site_pos[i] - pos) < 1e-4
+                            and model0.site(i).name]
+                site_name = existing[0] if existing else f"{f}_sole_site"
+                if not existing:
                     mjspec.body(f).add_site(name=site_name, pos=pos)
                 soles.append(site_name)
             soles = tuple(soles)
         model = _compile(mjspec)
-        xml = mjspec.to_xml()
         for s in soles:
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) < 0:
                 raise RobotSpecError(f"sole site {s!r} not in the MJCF")
@@ -225,7 +232,7 @@ class RobotSpec:
             stand = model.key("stand").qpos.copy()
         spec = cls(
             name=name or model.names[: model.names.index(b"\0")].decode() or "robot",
-            xml=xml, trunk=trunk, feet=tuple(feet), soles=tuple(soles), joint_names=joint_names,
+            template=model, trunk=trunk, feet=tuple(feet), soles=tuple(soles), joint_names=joint_names,
             fsr_sensors=tuple(fsr), stand_joint_angles=np.zeros(len(joint_names)),
         )
         spec = spec._derive(model)
@@ -274,11 +281,12 @@ class RobotSpec:
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
         half = []
-        fsr_pos, fsr_adr = [], []
+        fsr_pos, fsr_adr, fsr_sites = [], [], []
         for f, fsr in zip(foot_ids, self.fsr_sensors):
             half.append(_sole_half_extents(model, f))
             fsr_pos.append(np.array([model.site_pos[model.sensor_objid[model.sensor(n).id]] for n in fsr]).reshape(-1, 3))
             fsr_adr.append(np.array([model.sensor_adr[model.sensor(n).id] for n in fsr], dtype=int))
+            fsr_sites.append(np.array([model.sensor_objid[model.sensor(n).id] for n in fsr], dtype=int))
         masses = {model.body(b).name: float(model.body_mass[b]) for b in range(1, model.nbody)}
         for k, v in dict(
             qpos_adr=np.array([model.jnt_qposadr[j] for j in jid]),
@@ -295,6 +303,7 @@ class RobotSpec:
             sole_half_extents=np.array(half),
             fsr_site_pos=tuple(fsr_pos),
             fsr_adr=tuple(fsr_adr),
+            fsr_site_ids=tuple(fsr_sites),
             body_masses=masses,
             total_mass=float(model.body_subtreemass[model.body_rootid[trunk_id]]),
         ).items():
@@ -304,7 +313,7 @@ class RobotSpec:
     # ------------------------------------------------------------------ use
     def make_model(self) -> mujoco.MjModel:
         """A fresh ``MjModel`` of this robot (the caller may modify it)."""
-        return mujoco.MjModel.from_xml_string(self.xml)
+        return copy.deepcopy(self.template)
 
     @functools.cached_property
     def nominal_model(self) -> mujoco.MjModel:
@@ -392,3 +401,14 @@ def hoap1() -> RobotSpec:
         stand_seed=HOAP1_STAND_SEED,
         name="HOAP-1",
     )
+
+
+BIPED25_XML = ASSETS / "biped25.xml"
+
+
+@functools.lru_cache(maxsize=None)
+def biped25() -> RobotSpec:
+    """The second robot (``assets/biped25.xml``): a HOAP-2-like 25-DOF humanoid with a
+    waist, a neck, wrists and roll–pitch–yaw hips, described by its MJCF alone (sole
+    sites, arm servos, floor and standing posture are added by :meth:`RobotSpec.from_mjcf`)."""
+    return RobotSpec.from_mjcf(BIPED25_XML, trunk="pelvis", feet=("right_foot", "left_foot"), name="biped25")

@@ -62,8 +62,7 @@ def measured_zmp(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData) ->
         if adr.size == 0:
             continue
         f = data.sensordata[adr]
-        sites = model.sensor_objid[[model.sensor(n).id for n in spec.fsr_sensors[k]]]
-        num += f @ data.site_xpos[sites]
+        num += f @ data.site_xpos[spec.fsr_site_ids[k]]
         total[k] = f.sum()
     s = total.sum()
     if s <= 1e-9:

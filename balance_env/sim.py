@@ -19,11 +19,11 @@ from .sensors import Measurement, measure
 
 __all__ = ["Push", "Simulation", "SimulationUnstable", "fallen"]
 
-_BAD_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-)
+_BAD = [
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+]
 
 
 class SimulationUnstable(RuntimeError):
@@ -116,9 +116,7 @@ class Simulation:
         mujoco.mj_step2(self.model, self.data)
         self.tick += 1
         mujoco.mj_step1(self.model, self.data)
-        if any(self.data.warning[w].number for w in _BAD_WARNINGS) or not (
-            np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all()
-        ):
+        if self.data.warning.number[_BAD].any() or not np.isfinite(self.data.qvel).all():
             raise SimulationUnstable(f"simulation unstable at t = {self.time:.3f} s")
 
     def run(self, controller: Callable[[Measurement], np.ndarray], duration: float,

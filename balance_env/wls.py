@@ -19,6 +19,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg import lapack
+
+_dposv = lapack.dposv
+_dpotri = lapack.dpotri
 
 __all__ = ["WLSResult", "constrained_wls", "sr_damping"]
 
@@ -74,12 +78,27 @@ def constrained_wls(
         raise ValueError(f"w_inv must be a positive vector of shape {ref.shape}, got {w_inv!r}")
     if A.shape[0] == 0:
         return WLSResult(ref.copy(), 0.0, 0.0)
+    return _solve(ref, w_inv, A, b, eps, max_damping)
+
+
+def _solve(ref, w_inv, A, b, eps, max_damping) -> WLSResult:
+    """The unchecked solve (the 1 kHz path calls this directly).
+
+    Conditioning is checked cheaply: from the Cholesky factor, ``tr((A W⁻¹ Aᵀ)⁻¹)``
+    bounds the smallest eigenvalue from below (``λ_min ≥ 1 / tr(M⁻¹)``); only when
+    that bound falls below ``eps`` is the exact eigenvalue computed for the damping."""
     AW = A * w_inv  # A W⁻¹ (W diagonal)
     M = AW @ A.T
     rhs = b - A @ ref
-    lam = sr_damping(float(np.linalg.eigvalsh(M)[0]), eps, max_damping)
-    if lam > 0.0:
-        M = M + lam * np.eye(M.shape[0])
-    x = ref + AW.T @ np.linalg.solve(M, rhs)
+    c, y, info = _dposv(M, rhs)
+    lam = 0.0
+    if info != 0 or 1.0 / np.trace(_dpotri(c)[0]) < eps:
+        lam = sr_damping(float(np.linalg.eigvalsh(M)[0]), eps, max_damping)
+        if lam > 0.0 or info != 0:
+            Md = M + max(lam, 1e-300) * np.eye(M.shape[0])
+            c, y, info = _dposv(Md, rhs)
+            if info != 0:  # still not positive definite (lam tiny): fall back to lstsq
+                y = np.linalg.lstsq(Md, rhs, rcond=None)[0]
+    x = ref + AW.T @ y
     residual = float(np.max(np.abs(A @ x - b)))
     return WLSResult(x, residual, lam)
