@@ -6,8 +6,9 @@ what the controller believes (the paper's "modelization errors").  Each 1 ms tic
 takes the measured state and two pattern samples (this tick's, for phase 1, and the
 next tick's, for phase 2) and returns ``ʳᵉᶠθ_{i+1}`` with a :class:`BalancerRecord`.
 
-Support foot rule: in single support, the supporting sole; in double support, the sole
-nearer the pattern's ZMP (ties: the right).  Phase 1's state is kept in world
+Support foot rule (:attr:`balance_env.pattern.PatternSample.support_foot`): in single
+support, the supporting sole; in double support, the sole nearer the pattern's ZMP
+(ties: the right).  Phase 1's state is kept in world
 coordinates, so it is continuous across a switch of the support foot.
 """
 
@@ -83,13 +84,8 @@ class BalancerRecord(NamedTuple):
 
 
 def support_side(sample: PatternSample) -> str:
-    """The support sole for phase 2 (see the module docstring)."""
-    if sample.support != "double":
-        return sample.support
-    p = sample.feet.pos
-    dr = np.sum((p[0, :2] - sample.zmp[:2]) ** 2)
-    dl = np.sum((p[1, :2] - sample.zmp[:2]) ** 2)
-    return "left" if dl < dr else "right"
+    """The support sole for phase 2 (see :attr:`PatternSample.support_foot`)."""
+    return sample.support_foot
 
 
 class Balancer:
@@ -112,6 +108,12 @@ class Balancer:
     def __init__(self, spec: RobotSpec, config: BalancerConfig | None = None, *, model=None, dt: float = 0.001):
         self.spec = spec
         self.config = config = config or BalancerConfig()
+        if config.com_frame not in ("support_sole", "world"):
+            raise ValueError(f"com_frame must be 'support_sole' or 'world', got {config.com_frame!r}")
+        if config.velocity_source not in ("reference", "measured"):
+            raise ValueError(f"velocity_source must be 'reference' or 'measured', got {config.velocity_source!r}")
+        self._sole_frame = config.com_frame == "support_sole"
+        self._need_polygon = config.clamp_zmp or config.contact_guard
         if isinstance(config.joints, str):
             joints = spec.joint_group(config.joints)
         else:
@@ -166,29 +168,27 @@ class Balancer:
     ) -> tuple[np.ndarray, BalancerRecord]:
         """One tick.  ``dx_residual`` (3,), if given, is added to phase 1's COG
         displacement before phase 2 (the residual action of the environment)."""
-        need_polygon = self.config.clamp_zmp or self.config.contact_guard
-        polygon = self.polygon(now) if need_polygon else None
+        cfg = self.config
+        polygon = self.polygon(now) if self._need_polygon else None
         com_cmd = now.com
-        if self.config.com_frame not in ("support_sole", "world"):
-            raise ValueError(f"com_frame must be 'support_sole' or 'world', got {self.config.com_frame!r}")
-        if self.config.com_frame == "support_sole":
-            k = 0 if support_side(now) == "right" else 1
-            com = now.feet.pos[k] + now.feet.rot[k] @ (meas.sole_rot[k].T @ (meas.com - meas.sole_pos[k]))
-            meas = meas._replace(com=com)
-        if self.config.contact_guard:
+        com = meas.com
+        if self._sole_frame:
+            k = 0 if now.support_foot == "right" else 1
+            com = now.feet.pos[k] + now.feet.rot[k] @ (meas.sole_rot[k].T @ (com - meas.sole_pos[k]))
+        if cfg.contact_guard:
             self._update_guard(meas, polygon)
         if self.guarded:
             # hold: no carried motion, target = where the COG is (no PD pull)
-            self.phase1.reset(meas.com, meas.com)
-            com_cmd = meas.com
-        p1 = self.phase1.step(meas.com, com_cmd, now.zmp, now.fz, polygon)
+            self.phase1.reset(com, com)
+            com_cmd = com
+        p1 = self.phase1.step(com, com_cmd, now.zmp, now.fz, polygon)
         dx = p1.dx
         if self.guarded:
             dx = np.zeros(3)
             self.phase1.dx = dx
         if dx_residual is not None:
             dx = dx + dx_residual
-        support = support_side(nxt)
+        support = nxt.support_foot
         theta_cmd = nxt.theta if not self.guarded else self.theta_ref
         p2 = self.phase2.solve(self.theta_ref, theta_cmd, dx, support, nxt.feet)
         self.theta_ref = p2.theta_ref

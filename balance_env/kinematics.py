@@ -149,12 +149,14 @@ def relative_foot_jacobian(
     return relative_foot_jacobian_full(spec, model, data, support, ws)[:, spec.dof_adr]
 
 
+_q_des = np.empty(4)
+_q_cur = np.empty(4)
+_w_local = np.empty(3)
+
+
 def rotation_error(R_des: np.ndarray, R_cur: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector ``w`` with ``exp([w]×) R_cur = R_des``."""
-    q_des = np.empty(4)
-    q_cur = np.empty(4)
-    mujoco.mju_mat2Quat(q_des, np.ascontiguousarray(R_des).ravel())
-    mujoco.mju_mat2Quat(q_cur, np.ascontiguousarray(R_cur).ravel())
-    w_local = np.empty(3)
-    mujoco.mju_subQuat(w_local, q_des, q_cur)  # q_cur * quat(w_local) = q_des
-    return R_cur @ w_local
+    """World-frame rotation vector ``w`` with ``exp([w]×) R_cur = R_des`` (a new array)."""
+    mujoco.mju_mat2Quat(_q_des, np.ascontiguousarray(R_des).ravel())
+    mujoco.mju_mat2Quat(_q_cur, np.ascontiguousarray(R_cur).ravel())
+    mujoco.mju_subQuat(_w_local, _q_des, _q_cur)  # q_cur * quat(w_local) = q_des
+    return R_cur @ _w_local

@@ -9,6 +9,7 @@ It is saved to and loaded from an ``.npz`` file.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import tempfile
 from pathlib import Path
@@ -35,6 +36,9 @@ class PatternSample(NamedTuple):
     fz: float
     support: str
     feet: FootTargets
+    support_foot: str
+    """The sole phase 2 takes as fixed: the supporting sole in single support; in
+    double support the sole nearer the pattern's ZMP (ties: the right)."""
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -86,7 +90,15 @@ class Pattern:
             fz=float(self.fz[k]),
             support=SUPPORT_PHASES[int(self.support[k])],
             feet=FootTargets(self.foot_pos[k], self.foot_rot[k]),
+            support_foot=self._support_foot[k],
         )
+
+    @functools.cached_property
+    def _support_foot(self) -> tuple[str, ...]:
+        d = np.sum((self.foot_pos[:, :, :2] - self.zmp[:, None, :2]) ** 2, axis=2)  # (T, 2)
+        double = np.where(d[:, 1] < d[:, 0], "left", "right")
+        single = np.array(SUPPORT_PHASES)[self.support.astype(int)]
+        return tuple(str(x) for x in np.where(self.support == 0, double, single))
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> None:

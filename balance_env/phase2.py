@@ -39,6 +39,9 @@ from .wls import _solve
 
 __all__ = ["Phase2Result", "WholeBodySolver", "FootTargets"]
 
+_NONE = np.zeros(0, dtype=int)
+_NONE.setflags(write=False)
+
 
 class FootTargets(NamedTuple):
     """World poses of the (right, left) soles the pattern wants: positions (2, 3) and
@@ -110,6 +113,7 @@ class WholeBodySolver:
         self._dof = slice(int(d[0]), int(d[-1]) + 1) if contiguous else d
         self._free = np.zeros(n, dtype=bool)
         self._free[self.joints] = True
+        self._all_free = bool(self._free.all())
         self._qadr = spec.qpos_adr
         self.A = np.empty((9, n))
         self.b = np.empty(9)
@@ -180,6 +184,11 @@ class WholeBodySolver:
         lo, hi = self.lo, self.hi
         target = np.minimum(np.maximum(theta_cmd_next, lo), hi)
         dtheta = target - theta  # joints outside the set follow the (limit-clamped) pattern
+        if self._all_free:  # the common case, without index bookkeeping
+            res = _solve(dtheta, self.w_inv, A, b, self.eps, self.max_damping)
+            new = theta + res.x
+            if not ((new > hi).any() or (new < lo).any()):
+                return Phase2Result(new, res.residual, _NONE, com_kin, res.damping)
         free = self._free.copy()
         limited: list[int] = []
         residual, lam = 0.0, 0.0

@@ -311,6 +311,12 @@ class RobotSpec:
         return self
 
     # ------------------------------------------------------------------ use
+    @functools.cached_property
+    def fsr_all(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(sensordata addresses, site ids, number on the right sole) of all sole sensors."""
+        return (np.concatenate(self.fsr_adr).astype(int), np.concatenate(self.fsr_site_ids).astype(int),
+                int(self.fsr_adr[0].size))
+
     def make_model(self) -> mujoco.MjModel:
         """A fresh ``MjModel`` of this robot (the caller may modify it)."""
         return copy.deepcopy(self.template)

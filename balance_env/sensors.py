@@ -55,19 +55,15 @@ def measured_zmp(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData) ->
     Each sensor's force acts at its site (a box sole on a plane touches at its
     corners, where the sensors are), so the ZMP is ``Σ fᵢ pᵢ / Σ fᵢ``; its z is the
     mean height of the loaded sensors.  NaN when no sensor is loaded."""
-    num = np.zeros(3)
-    total = np.zeros(2)
-    for k in range(2):
-        adr = spec.fsr_adr[k]
-        if adr.size == 0:
-            continue
-        f = data.sensordata[adr]
-        num += f @ data.site_xpos[spec.fsr_site_ids[k]]
-        total[k] = f.sum()
-    s = total.sum()
+    adr, sites, n_right = spec.fsr_all
+    if adr.size == 0:
+        return np.full(3, np.nan), np.zeros(2)
+    f = data.sensordata[adr]
+    total = np.array([f[:n_right].sum(), f[n_right:].sum()])
+    s = total[0] + total[1]
     if s <= 1e-9:
         return np.full(3, np.nan), total
-    return num / s, total
+    return (f @ data.site_xpos[sites]) / s, total
 
 
 def measure(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData) -> Measurement:
