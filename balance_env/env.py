@@ -247,6 +247,7 @@ class BalanceEnv(gym.Env):
         self.sim: Simulation | None = None
         self._nominal_trunk_z = float(self._trunk_z_of(robot))
         self._renderer = None
+        self._renderer_model = None
         self._viewer = None
         self._push_gen: PushGenerator | None = None
         self._push_log: list[PushRecord] = []
@@ -465,16 +466,19 @@ class BalanceEnv(gym.Env):
         if self.sim is None:
             raise RuntimeError("call reset() before render()")
         if self.render_mode == "rgb_array":
-            if self._renderer is None:
+            if self._renderer is None or self._renderer_model is not self.sim.model:
+                if self._renderer is not None:
+                    self._renderer.close()
                 self._renderer = mujoco.Renderer(self.sim.model, self.height, self.width)
+                self._renderer_model = self.sim.model
             cam = self._camera()
             self._renderer.update_scene(self.sim.data, camera=cam)
             return self._renderer.render()
         if self._viewer is None:
-            import mujoco.viewer
+            from mujoco import viewer
 
             try:
-                self._viewer = mujoco.viewer.launch_passive(self.sim.model, self.sim.data)
+                self._viewer = viewer.launch_passive(self.sim.model, self.sim.data)
             except Exception as exc:  # no display
                 raise RuntimeError(f"render_mode='human' needs a display: {exc}") from exc
         self._viewer.sync()

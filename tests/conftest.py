@@ -1,3 +1,7 @@
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering on a headless machine
+
 import numpy as np
 import pytest
 

@@ -1,0 +1,267 @@
+"""Issue 5: the Gymnasium environment."""
+
+import warnings
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import balance_env
+from balance_env.controllers import make_controller
+from balance_env.env import ACTION_MODES, BalanceEnv
+from balance_env.pattern import standing_pattern
+from balance_env.sim import Simulation
+
+STAND = "balance_env:balance_env/HOAP1Stand-v0"
+BALANCER_MODES = [m for m in ACTION_MODES if m != "joint_residual"]
+
+
+def _rollout(env, actions, seed=0):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    infos = []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        infos.append(info)
+        if term or trunc:
+            break
+    return np.array(out), infos
+
+
+@pytest.mark.parametrize("mode", ACTION_MODES)
+def test_checkers_pass_without_warnings(mode):
+    env = gym.make(STAND, action_mode=mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_registration_without_prior_import():
+    import subprocess
+    import sys
+
+    code = ("import gymnasium as gym; e = gym.make('balance_env:balance_env/HOAP1Stand-v0'); "
+            "print(e.spec.max_episode_steps, e.unwrapped.action_mode)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1000", "residual"]
+    assert balance_env.STAND_ID in gym.registry and balance_env.WALK_ID in gym.registry
+
+
+def test_zero_action_is_the_pure_method_bit_for_bit(spec):
+    """Every balancer mode with a zero action, and the balancer run by hand, give the
+    same trajectory to the last bit (here with a push, so that something happens)."""
+    n_steps = 150
+    trajectories = {}
+    for mode in BALANCER_MODES:
+        env = BalanceEnv(action_mode=mode, pushes=None)
+        env.reset(seed=3)
+        env.push((0.6, 0.2, 0.0))
+        coms = []
+        zero = np.zeros(env.action_space.shape, np.float32)
+        for _ in range(n_steps):
+            _, _, term, trunc, info = env.step(zero)
+            coms.append(info["com"])
+        trajectories[mode] = (np.array(coms), env.sim.data.qpos.copy())
+    # by hand: the same balancer, no env, no agent
+    pattern = standing_pattern(spec)
+    sim = Simulation(spec)
+    ctrl = make_controller("cog_jacobian", spec)
+    ctrl.reset(sim.measure(), pattern.sample(0))
+    from balance_env.sim import Push
+
+    sim.schedule_push(Push(0.0, (0.6, 0.2, 0.0), 0.05))
+    coms = []
+    for _ in range(n_steps):
+        for _ in range(10):
+            m = sim.measure()
+            theta, _ = ctrl.step(m, pattern.sample(sim.tick), pattern.sample(sim.tick + 1))
+            sim.step(theta)
+        coms.append(sim.measure().com)
+    ref = (np.array(coms), sim.data.qpos.copy())
+    for mode, (c, q) in trajectories.items():
+        assert np.array_equal(c, ref[0]), mode
+        assert np.array_equal(q, ref[1]), mode
+    assert np.max(np.abs(ref[0][:, 0] - ref[0][0, 0])) > 1e-4  # the push did move the robot
+
+
+def test_joint_residual_zero_action_is_open_loop(spec):
+    env = BalanceEnv(action_mode="joint_residual", pushes=None)
+    env.reset(seed=0)
+    env.push((1.0, 0.0, 0.0))
+    for _ in range(50):
+        _, _, _, _, info = env.step(np.zeros(env.action_space.shape))
+    sim = Simulation(spec)
+    from balance_env.sim import Push
+
+    sim.schedule_push(Push(0.0, (1.0, 0.0, 0.0), 0.05))
+    for _ in range(500):
+        sim.step(spec.stand_joint_angles)
+    assert np.array_equal(env.sim.data.qpos, sim.data.qpos)
+
+
+def test_same_seed_same_episode_different_seed_different_pushes():
+    env = gym.make(STAND, control_period=0.02)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(150, 3)).astype(np.float32)
+    o1, i1 = _rollout(env, actions, seed=11)
+    o2, i2 = _rollout(env, actions, seed=11)
+    assert np.array_equal(o1, o2)
+    assert i1[-1]["pushes"] == i2[-1]["pushes"] and len(i1[-1]["pushes"]) >= 1
+    _, i3 = _rollout(env, actions, seed=12)
+    assert i3[-1]["pushes"] != i1[-1]["pushes"]
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mode=st.sampled_from(ACTION_MODES), seed=st.integers(0, 1000), extreme=st.booleans())
+def test_random_and_extreme_actions_never_crash(mode, seed, extreme):
+    env = BalanceEnv(action_mode=mode, pushes={"magnitude": (0.5, 1.5), "interval": (0.2, 0.4)},
+                     control_period=0.02)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        a = rng.choice([-1.0, 1.0], size=env.action_space.shape) if extreme else rng.uniform(-1, 1, env.action_space.shape)
+        obs, r, term, trunc, info = env.step(a.astype(np.float32))
+        assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+        assert np.isfinite(r)
+        if term or trunc:
+            assert "is_success" in info
+            break
+
+
+@pytest.mark.parametrize("bad, match", [
+    (np.zeros(4), r"shape \(4,\)"),
+    (np.array([0.0, np.nan, 0.0]), "finite"),
+    (np.array([np.inf, 0.0, 0.0]), "finite"),
+    ("abc", "action"),
+])
+def test_invalid_actions_raise(bad, match):
+    env = BalanceEnv(pushes=None)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(bad)
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    (dict(action_mode="foo"), ValueError, "'foo'.*gains, weights"),
+    (dict(control_period=-0.01), ValueError, "control_period"),
+    (dict(control_period=0.0105), ValueError, "multiple"),
+    (dict(controller="magic"), ValueError, "'magic'.*cog_jacobian"),
+    (dict(action_mode="joint_residual", controller="cog_jacobian"), ValueError, "open_loop"),
+    (dict(pattern="dance"), ValueError, "'dance'.*stand, walk"),
+    (dict(robot="hoap"), TypeError, "RobotSpec"),
+    (dict(pushes={"strength": 1}), ValueError, "strength.*magnitude"),
+    (dict(world={"mass_scale": -1}), ValueError, "mass_scale"),
+    (dict(colour="red"), TypeError, "colour.*action_mode"),
+    (dict(render_mode="movie"), ValueError, "movie"),
+])
+def test_bad_arguments_name_the_value_and_the_choices(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        BalanceEnv(**kwargs)
+
+
+def test_robot_without_feet_is_rejected(spec):
+    import dataclasses
+
+    broken = dataclasses.replace(spec, sole_site_ids=(-1, -1))
+    with pytest.raises(ValueError, match="two feet"):
+        BalanceEnv(robot=broken)
+
+
+def test_unknown_env_id_is_a_clear_error():
+    with pytest.raises(gym.error.Error, match="HOAP1Dance"):
+        gym.make("balance_env:balance_env/HOAP1Dance-v0")
+
+
+def test_stands_20s_without_pushes():
+    env = BalanceEnv(pushes=None, episode_duration=20.0)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        _, _, term, trunc, info = env.step(np.zeros(3, np.float32))
+        steps += 1
+        if term or trunc:
+            break
+    assert not term and trunc and steps == 2000
+    assert info["is_success"] and not info["fallen"]
+    assert info["com_error"] < 1e-3
+
+
+def test_exact_push_is_survived_and_momentum_balances(spec):
+    """0.5 N·s forward: the robot stays up, and the COG's momentum change equals the
+    impulse plus the ground's (contact forces integrated over the push)."""
+    env = BalanceEnv(pushes=None, control_period=0.001)
+    env.reset(seed=0)
+    for _ in range(100):
+        env.step(np.zeros(3))
+    sim = env.sim
+    v0 = sim.measure().com_vel.copy()
+    rec = env.push((0.5, 0.0, 0.0), duration=0.05)
+    ground = np.zeros(3)
+    f6 = np.zeros(6)
+    for _ in range(50):
+        env.step(np.zeros(3))
+        # contact forces of the step just taken, world frame
+        for i, c in enumerate(sim.data.contact[: sim.data.ncon]):
+            mujoco.mj_contactForce(sim.model, sim.data, i, f6)
+            sign = 1.0 if sim.model.geom_bodyid[c.geom2] != 0 else -1.0  # force on the robot
+            ground += sign * (c.frame.reshape(3, 3).T @ f6[:3]) * sim.dt
+    v1 = sim.measure().com_vel
+    dp = spec.total_mass * (v1 - v0)
+    assert rec.magnitude == pytest.approx(0.5)
+    assert dp[0] == pytest.approx(0.5 + ground[0], abs=0.01 * 0.5)
+    for _ in range(3000):
+        _, _, term, _, info = env.step(np.zeros(3))
+        assert not term
+    assert info["pushes"][0]["impulse"] == [0.5, 0.0, 0.0]
+
+
+def test_world_perturbation_changes_the_world_not_the_controller(spec):
+    env = BalanceEnv(pushes=None, world={"mass_scale": 0.1, "com_offset": 0.01, "com_noise": 1e-4})
+    env.reset(seed=5)
+    masses = env.sim.model.body_mass.copy()
+    assert not np.allclose(masses, spec.template.body_mass)
+    assert np.array_equal(env.controller.phase2.model.body_mass, spec.template.body_mass)
+    env.reset(seed=6)
+    assert not np.array_equal(env.sim.model.body_mass, masses)
+    for _ in range(300):
+        _, _, term, _, _ = env.step(np.zeros(3))
+        assert not term
+
+
+def test_observation_structure_covers_the_space():
+    env = BalanceEnv(pushes=None)
+    obs, _ = env.reset(seed=0)
+    s = env.observation_structure
+    covered = np.zeros(obs.shape[0], bool)
+    for name, sl in s.items():
+        assert not covered[sl].any(), name
+        covered[sl] = True
+    assert covered.all()
+    assert {"com_error", "com_vel", "zmp", "zmp_ref", "trunk_quat", "trunk_angvel", "joint_error",
+            "joint_vel", "sole_forces", "support"} <= set(s)
+
+
+def test_rgb_array_render():
+    env = BalanceEnv(pushes=None, render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    env.step(np.zeros(3))
+    img = env.render()
+    env.close()
+    assert img.shape == (120, 160, 3) and img.dtype == np.uint8 and img.std() > 1.0
+
+
+def test_other_robot(spec2):
+    env = BalanceEnv(robot=spec2, pushes=None, action_mode="gains")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape
+    for _ in range(100):
+        _, _, term, _, _ = env.step(np.zeros(6))
+        assert not term
