@@ -16,13 +16,14 @@ exactly; the residual ``‖A x − b‖∞`` is returned so the caller can see i
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
 
 _dposv = lapack.dposv
-_dpotri = lapack.dpotri
+_dtrtri = lapack.dtrtri
 
 __all__ = ["WLSResult", "constrained_wls", "sr_damping"]
 
@@ -84,21 +85,31 @@ def constrained_wls(
 def _solve(ref, w_inv, A, b, eps, max_damping) -> WLSResult:
     """The unchecked solve (the 1 kHz path calls this directly).
 
-    Conditioning is checked cheaply: from the Cholesky factor, ``tr((A W⁻¹ Aᵀ)⁻¹)``
-    bounds the smallest eigenvalue from below (``λ_min ≥ 1 / tr(M⁻¹)``); only when
-    that bound falls below ``eps`` is the exact eigenvalue computed for the damping."""
+    Conditioning is checked cheaply and exactly: with ``M = A W⁻¹ Aᵀ = UᵀU``
+    (Cholesky), ``tr(M⁻¹) = ‖U⁻¹‖²_F`` and ``λ_min ≥ 1 / tr(M⁻¹)``; only when that
+    bound falls below ``eps`` is the exact eigenvalue computed for the damping.
+    (Only unthreaded LAPACK calls on small matrices: a threaded inverse costs
+    milliseconds on a loaded machine.)"""
     AW = A * w_inv  # A W⁻¹ (W diagonal)
     M = AW @ A.T
     rhs = b - A @ ref
     c, y, info = _dposv(M, rhs)
     lam = 0.0
-    if info != 0 or 1.0 / np.trace(_dpotri(c)[0]) < eps:
+    if info == 0:
+        uinv = _dtrtri(c)[0]
+        bound = 1.0 / np.sum((uinv * _upper_mask(len(b))) ** 2)
+    if info != 0 or bound < eps:
         lam = sr_damping(float(np.linalg.eigvalsh(M)[0]), eps, max_damping)
         if lam > 0.0 or info != 0:
             Md = M + max(lam, 1e-300) * np.eye(M.shape[0])
             c, y, info = _dposv(Md, rhs)
             if info != 0:  # still not positive definite (lam tiny): fall back to lstsq
                 y = np.linalg.lstsq(Md, rhs, rcond=None)[0]
-    x = ref + AW.T @ y
+    x = ref + y @ AW
     residual = float(np.max(np.abs(A @ x - b)))
     return WLSResult(x, residual, lam)
+
+
+@functools.lru_cache(maxsize=32)
+def _upper_mask(k: int) -> np.ndarray:
+    return np.triu(np.ones((k, k)))
