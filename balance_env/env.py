@@ -264,19 +264,42 @@ class BalanceEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode.
+
+        ``options`` may fix the episode exactly (the benchmark uses this, so that the
+        scenario and not the environment's random draws decides it):
+        ``mass_factors`` (per body, ``model.nbody`` numbers multiplying the masses),
+        ``trunk_com_offset`` (3 numbers, m) and ``pushes`` (a list of dicts with
+        ``start`` (s), ``impulse`` (3 numbers, N·s) and optionally ``duration``); given
+        ``pushes`` replace the random ones for this episode."""
         super().reset(seed=seed)
+        options = dict(options or {})
+        allowed = {"mass_factors", "trunk_com_offset", "pushes"}
+        if set(options) - allowed:
+            raise ValueError(f"unknown reset option(s) {sorted(set(options) - allowed)}; allowed: {sorted(allowed)}")
         rng = self.np_random
         spec = self.spec_robot
         model = spec.make_model()
-        if self.world.mass_scale > 0:
+        if "mass_factors" in options:
+            f = np.asarray(options["mass_factors"], dtype=float)
+            if f.shape != (model.nbody,) or not np.all(np.isfinite(f)) or np.any(f <= 0):
+                raise ValueError(f"mass_factors must be {model.nbody} positive numbers, got shape {f.shape}")
+            model.body_mass[:] *= f
+        elif self.world.mass_scale > 0:
             for b in range(1, model.nbody):
                 model.body_mass[b] *= 1.0 + rng.uniform(-self.world.mass_scale, self.world.mass_scale)
-        if self.world.com_offset > 0:
+        if "trunk_com_offset" in options:
+            model.body_ipos[spec.trunk_body_id] += np.asarray(options["trunk_com_offset"], dtype=float)
+        elif self.world.com_offset > 0:
             model.body_ipos[spec.trunk_body_id] += rng.uniform(-self.world.com_offset, self.world.com_offset, 3)
         self._rng_noise = np.random.default_rng(rng.integers(2**63))
         self.sim = Simulation(spec, model)
         self._push_log = []
         self._push_gen = PushGenerator(spec, self.pattern, self.push_config, rng) if self.push_config else None
+        if "pushes" in options:
+            self._push_gen = None
+            for p in options["pushes"]:
+                self._scripted_push(p)
         if isinstance(self.controller, Balancer):
             self.controller = make_controller(self.controller_name, spec)
         meas = self._measure()
@@ -367,14 +390,18 @@ class BalanceEnv(gym.Env):
             raise ValueError(f"impulse_xyz must be 3 finite numbers (N·s), got {impulse_xyz!r}")
         if not (np.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be > 0 s, got {duration!r}")
-        t = self.sim.time
+        self._scripted_push({"start": self.sim.time, "impulse": imp, "duration": duration})
+        return self._push_log[-1]
+
+    def _scripted_push(self, p: dict) -> None:
+        imp = np.asarray(p["impulse"], dtype=float)
+        duration = float(p.get("duration", 0.05))
         mag = float(np.linalg.norm(imp[:2]))
-        direction = float(np.arctan2(imp[1], imp[0]))
-        _, rec = make_push(self.spec_robot, self.pattern, t, mag, direction, "Ns", duration)
+        _, rec = make_push(self.spec_robot, self.pattern, float(p["start"]), mag,
+                           float(np.arctan2(imp[1], imp[0])), "Ns", duration)
         rec = rec._replace(impulse=tuple(float(v) for v in imp))
-        self.sim.schedule_push(Push(t, tuple(imp), duration))
+        self.sim.schedule_push(Push(float(p["start"]), tuple(imp), duration))
         self._push_log.append(rec)
-        return rec
 
     def _schedule_pushes(self) -> None:
         if self._push_gen is None:

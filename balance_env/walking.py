@@ -189,7 +189,7 @@ class FootstepPlan:
         return cls._walk(spec, n_steps, (step_length, 0.0, 0.0), first_swing, closing=False, **timing)
 
     @classmethod
-    def lateral(cls, spec: RobotSpec, n_steps: int = 6, step_width: float = 0.02,
+    def lateral(cls, spec: RobotSpec, n_steps: int = 6, step_width: float = 0.012,
                 **timing: float) -> "FootstepPlan":
         """Walk sideways (to the left for a positive ``step_width``): the leading foot
         steps out by ``step_width``, the trailing one closes to the nominal stance.
@@ -636,13 +636,82 @@ def _check_limits(spec: RobotSpec, theta: np.ndarray, margin: float, dt: float) 
             "take shorter steps or a lower COG")
 
 
+class _Targets(NamedTuple):
+    """Per-tick IK targets (world frame)."""
+
+    foot_pos: np.ndarray  # (T, 2, 3)
+    foot_rot: np.ndarray  # (T, 2, 3, 3)
+    com: np.ndarray  # (T, 3)
+    trunk_rot: np.ndarray  # (T, 3, 3)
+
+
+def _targets(spec: RobotSpec, traj: PlanTrajectories, com_xy: np.ndarray, z_com: float, ground: float) -> _Targets:
+    """Soles at their planned poses, flat (their standing tilt turned by the planned
+    yaw); the COG at constant height; the trunk upright, turned by the feet's mean yaw."""
+    _, stand_rot = _standing_soles(spec)
+    tilt = np.einsum("kij,kjl->kil", _rot_z(-np.array([_yaw(R) for R in stand_rot])), stand_rot)
+    foot_rot = np.einsum("tkij,kjl->tkil", _rot_z(traj.feet[..., 2]), tilt)
+    foot_pos = np.concatenate([traj.feet[..., :2], (ground + traj.lift)[..., None]], axis=2)
+    com = np.column_stack([com_xy, np.full(len(com_xy), z_com)])
+    return _Targets(foot_pos, foot_rot, com, _rot_z(traj.feet[..., 2].mean(axis=1)))
+
+
+def _solve_ik(spec: RobotSpec, targets: _Targets, tol: float, max_iter: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Full configurations (T, nq) tick by tick, each warm-started from the last; the
+    largest task error per tick (T,).  Raises ``RuntimeError`` if a tick does not converge."""
+    ik = _WalkingIK(spec, tol=tol, max_iter=max_iter)
+    model = spec.nominal_model
+    free = model.jnt_qposadr[model.body_jntadr[spec.trunk_body_id]]
+    T = len(targets.com)
+    qpos, errors = np.empty((T, model.nq)), np.empty(T)
+    q = spec.stand_qpos.copy()
+    for i in range(T):
+        if i:  # predict the base from the COG's motion (the trunk carries most of it)
+            q[free: free + 3] += targets.com[i] - targets.com[i - 1]
+        q, errors[i] = ik.solve(q, targets.foot_pos[i], targets.foot_rot[i], targets.com[i], targets.trunk_rot[i])
+        qpos[i] = q
+    if np.max(errors) > 1e-6:
+        worst = int(np.argmax(errors))
+        raise RuntimeError(f"walking IK did not converge at t = {worst * dt:.3f} s (task error {errors[worst]:.2e})")
+    return qpos, errors
+
+
+def _axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotations (…, 3, 3) by ``angle`` (…) about the unit ``axis`` (Rodrigues)."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    a = np.asarray(angle)[..., None, None]
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+
+
+def _roll_swing_soles(spec: RobotSpec, targets: _Targets, theta: np.ndarray, envelope: np.ndarray,
+                      fraction: float) -> _Targets:
+    """Turn each swing sole about the axis of its leg's last joint (the ankle roll) by
+    ``fraction · envelope`` of that joint's excursion from its standing angle in
+    ``theta``: the IK then needs that much less of the joint.  ``envelope`` (T, 2) is 0
+    with zero slope at lift-off and touch-down, so the sole lands flat."""
+    model = spec.nominal_model
+    data = mujoco.MjData(model)
+    data.qpos[:] = spec.stand_qpos
+    forward_kinematics(model, data)
+    foot_rot = targets.foot_rot.copy()
+    for k, leg in enumerate(spec.leg_joints):
+        last = max(leg, key=lambda j: spec.dof_adr[j])
+        jid = model.dof_jntid[spec.dof_adr[last]]
+        axis_world = data.xmat[model.jnt_bodyid[jid]].reshape(3, 3) @ model.jnt_axis[jid]
+        axis = data.site_xmat[spec.sole_site_ids[k]].reshape(3, 3).T @ axis_world  # in the sole frame
+        angle = fraction * envelope[:, k] * (spec.stand_joint_angles[last] - theta[:, last])
+        foot_rot[:, k] = foot_rot[:, k] @ _axis_rotation(axis, angle)
+    return targets._replace(foot_rot=foot_rot)
+
+
 def plan_walk(
     spec: RobotSpec,
     plan: FootstepPlan | None = None,
     *,
     com_height: float | None = None,
     clearance: float = 0.02,
-    zmp_inset: float = 0.0,
+    zmp_inset: float = 0.02,
+    swing_roll: float = 1.0,
     dt: float = 0.001,
     horizon: float = 1.6,
     q_e: float = 1.0,
@@ -654,43 +723,29 @@ def plan_walk(
     """Generate a walk and keep the intermediate results (see :func:`walking_pattern`)."""
     plan = plan if plan is not None else FootstepPlan.forward(spec)
     _positive("dt", dt)
+    if not 0.0 <= swing_roll <= 1.0:
+        raise ValueError(f"swing_roll must lie in [0, 1], got {swing_roll!r}")
     check_footprints(plan, spec.sole_half_extents)
-    stand_soles, stand_rot = _standing_soles(spec)
+    stand_soles, _ = _standing_soles(spec)
     ground = float(np.mean(stand_soles[:, 2]))
     com0 = _standing_com(spec)
     z_com = com0[2] if com_height is None else _positive("com_height", com_height) + ground
     traj = plan_trajectories(plan, dt=dt, clearance=clearance, zmp_inset=zmp_inset)
     controller = PreviewController.design(z_com - ground, dt=dt, horizon=horizon, q_e=q_e, r=r)
     preview = controller.track(traj.zmp_ref, com0=com0[:2])
-    T = len(traj.support)
-
-    # targets: soles flat (their standing tilt, rotated by the planned yaw), trunk upright
-    tilt = np.einsum("kij,kjl->kil", _rot_z(-np.array([_yaw(R) for R in stand_rot])), stand_rot)
-    foot_rot = np.einsum("tkij,kjl->tkil", _rot_z(traj.feet[..., 2]), tilt)
-    foot_pos = np.concatenate([traj.feet[..., :2], (ground + traj.lift)[..., None]], axis=2)
-    com = np.column_stack([preview.com, np.full(T, z_com)])
-    trunk_rot = _rot_z(traj.feet[..., 2].mean(axis=1))
-
-    ik = _WalkingIK(spec, tol=ik_tol, max_iter=ik_max_iter)
-    qpos = np.empty((T, spec.nominal_model.nq))
-    errors = np.empty(T)
-    q = spec.stand_qpos.copy()
-    free = spec.nominal_model.jnt_qposadr[spec.nominal_model.body_jntadr[spec.trunk_body_id]]
-    for i in range(T):
-        if i:  # predict the base from the COG's motion (the trunk carries most of it)
-            q[free: free + 3] += com[i] - com[i - 1]
-        q, errors[i] = ik.solve(q, foot_pos[i], foot_rot[i], com[i], trunk_rot[i])
-        qpos[i] = q
-    if np.max(errors) > 1e-6:
-        worst = int(np.argmax(errors))
-        raise RuntimeError(f"walking IK did not converge at t = {worst * dt:.3f} s (task error {errors[worst]:.2e})")
+    targets = _targets(spec, traj, preview.com, z_com, ground)
+    qpos, errors = _solve_ik(spec, targets, ik_tol, ik_max_iter, dt)
+    if swing_roll > 0.0:
+        targets = _roll_swing_soles(spec, targets, qpos[:, spec.qpos_adr], traj.lift / clearance, swing_roll)
+        qpos, errors = _solve_ik(spec, targets, ik_tol, ik_max_iter, dt)
     theta = qpos[:, spec.qpos_adr]
     _check_limits(spec, theta, limit_margin, dt)
 
+    T = len(theta)
     zmp = np.column_stack([preview.zmp, np.full(T, ground)])
     fz = np.full(T, spec.total_mass * G)  # m (g + z̈_G) with z̈_G = 0
-    pattern = Pattern(dt=dt, theta=theta, com=com, zmp=zmp, fz=fz, support=traj.support, foot_pos=foot_pos,
-                      foot_rot=foot_rot, end="hold", joint_names=spec.joint_names)
+    pattern = Pattern(dt=dt, theta=theta, com=targets.com, zmp=zmp, fz=fz, support=traj.support,
+                      foot_pos=targets.foot_pos, foot_rot=targets.foot_rot, end="hold", joint_names=spec.joint_names)
     return WalkingResult(pattern, plan, traj, preview, controller, qpos, errors)
 
 
