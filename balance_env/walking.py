@@ -128,7 +128,7 @@ class FootstepPlan:
     steps: tuple[Footstep, ...]
     step_period: float = 0.7
     ds_fraction: float = 0.2
-    initial_ds: float = 1.0
+    initial_ds: float = 1.5
     final_ds: float = 1.0
 
     def __post_init__(self) -> None:
