@@ -55,6 +55,9 @@ from .wls import constrained_wls
 
 __all__ = [
     "SIDES",
+    "ZMP_INSET",
+    "standing_footsteps",
+    "check_footprints",
     "Footstep",
     "FootstepPlan",
     "PreviewController",
@@ -72,6 +75,9 @@ __all__ = [
 ]
 
 G = 9.81
+#: Default shift (m) of the single-support reference ZMP from the sole centre towards
+#: the other foot (see :func:`plan_walk`).
+ZMP_INSET = 0.02
 #: Foot sides in the order of every (2, …) array: (right, left).
 SIDES = ("right", "left")
 _DOUBLE, _RIGHT, _LEFT = (SUPPORT_PHASES.index(p) for p in ("double", "right", "left"))
@@ -147,7 +153,8 @@ class FootstepPlan:
                 raise ValueError(f"footstep {k} has a non-finite pose: {step!r}")
         for k in range(1, len(self.steps)):
             if self.steps[k].side == self.steps[k - 1].side:
-                raise ValueError(f"steps {k - 1} and {k} both swing the {self.steps[k].side} foot; sides must alternate")
+                raise ValueError(f"steps {k - 1} and {k} both swing the {self.steps[k].side} foot; "
+                                 "sides must alternate")
 
     # ------------------------------------------------------------------ timing
     @property
@@ -181,7 +188,7 @@ class FootstepPlan:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def forward(cls, spec: RobotSpec, n_steps: int = 10, step_length: float = 0.04, *,
-                first_swing: str = "left", **timing: float) -> "FootstepPlan":
+                first_swing: str = "left", **timing: float) -> FootstepPlan:
         """Walk straight ahead: each step puts the swing foot ``step_length`` ahead of the
         other (a negative length walks backwards); the last step closes the feet side by
         side, so the walk covers ``(n_steps − 1) · step_length``.  ``timing`` sets the
@@ -190,7 +197,7 @@ class FootstepPlan:
 
     @classmethod
     def lateral(cls, spec: RobotSpec, n_steps: int = 6, step_width: float = 0.012,
-                **timing: float) -> "FootstepPlan":
+                **timing: float) -> FootstepPlan:
         """Walk sideways (to the left for a positive ``step_width``): the leading foot
         steps out by ``step_width``, the trailing one closes to the nominal stance.
         ``n_steps`` (even) counts both; the walk covers ``n_steps / 2 · step_width``."""
@@ -199,7 +206,7 @@ class FootstepPlan:
 
     @classmethod
     def turn(cls, spec: RobotSpec, n_steps: int = 6, yaw_per_step: float = np.deg2rad(10.0),
-             **timing: float) -> "FootstepPlan":
+             **timing: float) -> FootstepPlan:
         """Turn in place (to the left for a positive ``yaw_per_step``) about the point
         between the feet: the leading foot turns out by ``yaw_per_step``, the trailing
         one closes.  ``n_steps`` (even) counts both."""
@@ -208,7 +215,7 @@ class FootstepPlan:
 
     @classmethod
     def _walk(cls, spec: RobotSpec, n_steps: int, stride: tuple[float, float, float], first_swing: str, *,
-              closing: bool, **timing: float) -> "FootstepPlan":
+              closing: bool, **timing: float) -> FootstepPlan:
         """Footsteps placed about a moving body frame (the point between the feet).
 
         The frame advances by ``stride`` (its own x, y, yaw) before every step
@@ -237,15 +244,20 @@ class FootstepPlan:
 
 def standing_footsteps(spec: RobotSpec) -> tuple[Footstep, Footstep]:
     """The (right, left) sole poses of the standing posture ``spec.stand_qpos``."""
-    pos, rot = _standing_soles(spec)
+    pos, rot = _standing_soles(_standing_data(spec), spec)
     return tuple(Footstep(side, float(p[0]), float(p[1]), _yaw(R)) for side, p, R in zip(SIDES, pos, rot))
 
 
-def _standing_soles(spec: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
-    model = spec.nominal_model
-    data = mujoco.MjData(model)
+def _standing_data(spec: RobotSpec) -> mujoco.MjData:
+    """Kinematics of the standing posture on the nominal model."""
+    data = mujoco.MjData(spec.nominal_model)
     data.qpos[:] = spec.stand_qpos
-    forward_kinematics(model, data)
+    forward_kinematics(spec.nominal_model, data)
+    return data
+
+
+def _standing_soles(data: mujoco.MjData, spec: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (2, 3) and rotations (2, 3, 3) of the (right, left) sole sites."""
     sids = list(spec.sole_site_ids)
     return data.site_xpos[sids].copy(), data.site_xmat[sids].reshape(2, 3, 3).copy()
 
@@ -339,8 +351,10 @@ class PlanTrajectories(NamedTuple):
     """Support-phase codes (T,) int8 (:data:`balance_env.pattern.SUPPORT_PHASES`)."""
     feet: np.ndarray
     """Planar sole poses (T, 2, 3): (x, y, yaw) of (right, left)."""
+    swing: np.ndarray
+    """Swing envelope of each sole (T, 2): :func:`swing_bump` of the swing phase, 0 on the ground."""
     lift: np.ndarray
-    """Height of each sole above the ground (T, 2)."""
+    """Height of each sole above the ground (T, 2): ``clearance · swing``."""
     zmp_ref: np.ndarray
     """Reference ZMP (T, 2)."""
 
@@ -369,7 +383,8 @@ def _phases(plan: FootstepPlan, dt: float, zmp_inset: float) -> list[_Phase]:
         landed[swing] = step.pose
         centre = _zmp_point(feet[support], support, zmp_inset)
         code = _RIGHT if support == 0 else _LEFT
-        phases.append(_Phase(tick(t), tick(t + plan.ss_time), code, swing, feet, landed, centre, centre, (0.0, 1.0)))
+        phases.append(_Phase(tick(t), tick(t + plan.ss_time), code, swing, feet, landed, centre, centre,
+                             (0.0, 1.0)))
         t += plan.ss_time
         feet = landed
         if k + 1 < len(plan.steps):
@@ -377,27 +392,28 @@ def _phases(plan: FootstepPlan, dt: float, zmp_inset: float) -> list[_Phase]:
                                  _zmp_point(feet[swing], swing, zmp_inset), (0.0, 1.0)))
             t += plan.ds_time
     between = 0.5 * (feet[0, :2] + feet[1, :2])
-    phases.append(_Phase(tick(t), tick(t + plan.final_ds) + 1, _DOUBLE, -1, feet, feet, phases[-1].zmp1, between,
-                         (0.0, 0.5)))
+    phases.append(_Phase(tick(t), tick(t + plan.final_ds) + 1, _DOUBLE, -1, feet, feet, phases[-1].zmp1,
+                         between, (0.0, 0.5)))
     return phases
 
 
 def plan_trajectories(plan: FootstepPlan, *, dt: float = 0.001, clearance: float = 0.02,
-                      zmp_inset: float = 0.0) -> PlanTrajectories:
+                      zmp_inset: float = ZMP_INSET) -> PlanTrajectories:
     """Sample ``plan`` every ``dt``: support phases, sole poses and the reference ZMP.
 
     The swing foot moves in ``(x, y, yaw)`` by :func:`smoothstep` and rises by
-    ``clearance ·`` :func:`swing_bump`; the reference ZMP sits at the support sole's
-    centre in single support and moves by :func:`smoothstep` between sole centres in
-    double support (so it stays inside the support polygon: every point of the segment
-    between two sole centres is at least as far inside the hull as its ends)."""
+    ``clearance ·`` :func:`swing_bump`; the reference ZMP sits in single support at the
+    support sole's centre moved ``zmp_inset`` towards the other foot, and moves by
+    :func:`smoothstep` between two such points in double support (so it stays inside
+    the support polygon: every point of the segment between two points of the hull is
+    at least as far inside it as the nearer end)."""
     _positive("dt", dt)
     _positive("clearance", clearance)
     phases = _phases(plan, dt, zmp_inset)
     T = phases[-1].end
     support = np.empty(T, dtype=np.int8)
     feet = np.empty((T, 2, 3))
-    lift = np.zeros((T, 2))
+    swing = np.zeros((T, 2))
     zmp = np.empty((T, 2))
     for ph in phases:
         i = slice(ph.start, ph.end)
@@ -405,10 +421,10 @@ def plan_trajectories(plan: FootstepPlan, *, dt: float = 0.001, clearance: float
         support[i] = ph.support
         feet[i] = ph.feet0 + smoothstep(s)[:, None, None] * (ph.feet1 - ph.feet0)
         if ph.swing >= 0:
-            lift[i, ph.swing] = clearance * swing_bump(s)
+            swing[i, ph.swing] = swing_bump(s)
         a, b = ph.shift
         zmp[i] = ph.zmp0 + smoothstep((s - a) / (b - a))[:, None] * (ph.zmp1 - ph.zmp0)
-    return PlanTrajectories(support, feet, lift, zmp)
+    return PlanTrajectories(support, feet, swing, clearance * swing, zmp)
 
 
 # ====================================================================== preview control
@@ -452,7 +468,7 @@ class PreviewController:
 
     @classmethod
     def design(cls, com_height: float, *, dt: float = 0.001, horizon: float = 1.6, q_e: float = 1.0,
-               q_x: float = 0.0, r: float = 1e-6, g: float = G) -> "PreviewController":
+               q_x: float = 0.0, r: float = 1e-6, g: float = G) -> PreviewController:
         """Solve the Riccati equation (``scipy.linalg.solve_discrete_are``) and the
         preview gains for a COG ``com_height`` above the ground.
 
@@ -611,14 +627,6 @@ class WalkingResult(NamedTuple):
     """Largest task error (m or rad) left by the IK at each tick (T,)."""
 
 
-def _standing_com(spec: RobotSpec) -> np.ndarray:
-    model = spec.nominal_model
-    data = mujoco.MjData(model)
-    data.qpos[:] = spec.stand_qpos
-    forward_kinematics(model, data)
-    return data.subtree_com[spec.root_body_id].copy()
-
-
 def limit_clearance(spec: RobotSpec, theta: np.ndarray) -> np.ndarray:
     """Per joint, the smallest distance (rad) of ``theta`` (T, n) to either limit (n,)."""
     theta = np.atleast_2d(theta)
@@ -633,7 +641,7 @@ def _check_limits(spec: RobotSpec, theta: np.ndarray, margin: float, dt: float) 
             f"the walk needs {spec.joint_names[joint]} at {np.rad2deg(theta[tick, joint]):.1f}° at "
             f"t = {tick * dt:.3f} s, within {np.rad2deg(margin):.0f}° of its limits "
             f"[{np.rad2deg(spec.lower[joint]):.0f}°, {np.rad2deg(spec.upper[joint]):.0f}°]; "
-            "take shorter steps or a lower COG")
+            "take smaller steps, or move the single-support ZMP towards the other foot (zmp_inset)")
 
 
 class _Targets(NamedTuple):
@@ -645,10 +653,11 @@ class _Targets(NamedTuple):
     trunk_rot: np.ndarray  # (T, 3, 3)
 
 
-def _targets(spec: RobotSpec, traj: PlanTrajectories, com_xy: np.ndarray, z_com: float, ground: float) -> _Targets:
-    """Soles at their planned poses, flat (their standing tilt turned by the planned
-    yaw); the COG at constant height; the trunk upright, turned by the feet's mean yaw."""
-    _, stand_rot = _standing_soles(spec)
+def _targets(stand_rot: np.ndarray, traj: PlanTrajectories, com_xy: np.ndarray, z_com: float,
+             ground: float) -> _Targets:
+    """Soles at their planned poses, flat (their standing tilt ``stand_rot`` turned by
+    the planned yaw); the COG at constant height; the trunk upright, turned by the
+    feet's mean yaw."""
     tilt = np.einsum("kij,kjl->kil", _rot_z(-np.array([_yaw(R) for R in stand_rot])), stand_rot)
     foot_rot = np.einsum("tkij,kjl->tkil", _rot_z(traj.feet[..., 2]), tilt)
     foot_pos = np.concatenate([traj.feet[..., :2], (ground + traj.lift)[..., None]], axis=2)
@@ -656,7 +665,8 @@ def _targets(spec: RobotSpec, traj: PlanTrajectories, com_xy: np.ndarray, z_com:
     return _Targets(foot_pos, foot_rot, com, _rot_z(traj.feet[..., 2].mean(axis=1)))
 
 
-def _solve_ik(spec: RobotSpec, targets: _Targets, tol: float, max_iter: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def _solve_ik(spec: RobotSpec, targets: _Targets, tol: float, max_iter: int,
+              dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Full configurations (T, nq) tick by tick, each warm-started from the last; the
     largest task error per tick (T,).  Raises ``RuntimeError`` if a tick does not converge."""
     ik = _WalkingIK(spec, tol=tol, max_iter=max_iter)
@@ -668,11 +678,13 @@ def _solve_ik(spec: RobotSpec, targets: _Targets, tol: float, max_iter: int, dt:
     for i in range(T):
         if i:  # predict the base from the COG's motion (the trunk carries most of it)
             q[free: free + 3] += targets.com[i] - targets.com[i - 1]
-        q, errors[i] = ik.solve(q, targets.foot_pos[i], targets.foot_rot[i], targets.com[i], targets.trunk_rot[i])
+        q, errors[i] = ik.solve(q, targets.foot_pos[i], targets.foot_rot[i], targets.com[i],
+                                targets.trunk_rot[i])
         qpos[i] = q
     if np.max(errors) > 1e-6:
         worst = int(np.argmax(errors))
-        raise RuntimeError(f"walking IK did not converge at t = {worst * dt:.3f} s (task error {errors[worst]:.2e})")
+        raise RuntimeError(f"walking IK did not converge at t = {worst * dt:.3f} s "
+                           f"(task error {errors[worst]:.2e})")
     return qpos, errors
 
 
@@ -683,22 +695,20 @@ def _axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
 
 
-def _roll_swing_soles(spec: RobotSpec, targets: _Targets, theta: np.ndarray, envelope: np.ndarray,
-                      fraction: float) -> _Targets:
+def _roll_swing_soles(spec: RobotSpec, stand: mujoco.MjData, targets: _Targets, theta: np.ndarray,
+                      envelope: np.ndarray, fraction: float) -> _Targets:
     """Turn each swing sole about the axis of its leg's last joint (the ankle roll) by
     ``fraction · envelope`` of that joint's excursion from its standing angle in
     ``theta``: the IK then needs that much less of the joint.  ``envelope`` (T, 2) is 0
-    with zero slope at lift-off and touch-down, so the sole lands flat."""
+    with zero slope at lift-off and touch-down, so the sole lands flat.  ``stand``: the
+    standing posture's kinematics, where the joint axis is read."""
     model = spec.nominal_model
-    data = mujoco.MjData(model)
-    data.qpos[:] = spec.stand_qpos
-    forward_kinematics(model, data)
     foot_rot = targets.foot_rot.copy()
     for k, leg in enumerate(spec.leg_joints):
         last = max(leg, key=lambda j: spec.dof_adr[j])
         jid = model.dof_jntid[spec.dof_adr[last]]
-        axis_world = data.xmat[model.jnt_bodyid[jid]].reshape(3, 3) @ model.jnt_axis[jid]
-        axis = data.site_xmat[spec.sole_site_ids[k]].reshape(3, 3).T @ axis_world  # in the sole frame
+        axis_world = stand.xmat[model.jnt_bodyid[jid]].reshape(3, 3) @ model.jnt_axis[jid]
+        axis = stand.site_xmat[spec.sole_site_ids[k]].reshape(3, 3).T @ axis_world  # in the sole frame
         angle = fraction * envelope[:, k] * (spec.stand_joint_angles[last] - theta[:, last])
         foot_rot[:, k] = foot_rot[:, k] @ _axis_rotation(axis, angle)
     return targets._replace(foot_rot=foot_rot)
@@ -710,7 +720,7 @@ def plan_walk(
     *,
     com_height: float | None = None,
     clearance: float = 0.02,
-    zmp_inset: float = 0.02,
+    zmp_inset: float = ZMP_INSET,
     swing_roll: float = 1.0,
     dt: float = 0.001,
     horizon: float = 1.6,
@@ -720,23 +730,43 @@ def plan_walk(
     ik_max_iter: int = 10,
     limit_margin: float = float(np.deg2rad(10.0)),
 ) -> WalkingResult:
-    """Generate a walk and keep the intermediate results (see :func:`walking_pattern`)."""
+    """Generate a walk and keep the intermediate results.
+
+    Arguments as :func:`walking_pattern`, and:
+
+    Args:
+        zmp_inset: how far the single-support reference ZMP sits from the sole's centre
+            towards the other foot (m).  The default 2 cm keeps HOAP-1's ankle rolls
+            (±18°) 10° inside their limits: with the ZMP at the sole centre the COG
+            sways ±3.5 cm, the trunk ±4.5 cm and the support ankle needs 15° of roll.
+        swing_roll: the share of the swing ankle's roll that the swing sole takes over
+            at mid-swing (:func:`_roll_swing_soles`; 0 keeps it flat).  Costs a second
+            IK pass.
+        horizon, q_e, r: the preview controller (:meth:`PreviewController.design`).
+        ik_tol, ik_max_iter: the IK's task tolerance (m, rad) and iterations per tick.
+        limit_margin: the least distance (rad) every joint keeps from its limits.
+    """
     plan = plan if plan is not None else FootstepPlan.forward(spec)
     _positive("dt", dt)
     if not 0.0 <= swing_roll <= 1.0:
         raise ValueError(f"swing_roll must lie in [0, 1], got {swing_roll!r}")
+    max_inset = float(np.min(spec.sole_half_extents[:, 1])) - 0.005
+    if not 0.0 <= zmp_inset <= max_inset:
+        raise ValueError(f"zmp_inset must lie in [0, {max_inset:.4f}] m (5 mm inside the sole), got {zmp_inset!r}")
     check_footprints(plan, spec.sole_half_extents)
-    stand_soles, _ = _standing_soles(spec)
-    ground = float(np.mean(stand_soles[:, 2]))
-    com0 = _standing_com(spec)
+    stand = _standing_data(spec)
+    stand_pos, stand_rot = _standing_soles(stand, spec)
+    ground = float(np.mean(stand_pos[:, 2]))
+    com0 = stand.subtree_com[spec.root_body_id].copy()
     z_com = com0[2] if com_height is None else _positive("com_height", com_height) + ground
     traj = plan_trajectories(plan, dt=dt, clearance=clearance, zmp_inset=zmp_inset)
     controller = PreviewController.design(z_com - ground, dt=dt, horizon=horizon, q_e=q_e, r=r)
     preview = controller.track(traj.zmp_ref, com0=com0[:2])
-    targets = _targets(spec, traj, preview.com, z_com, ground)
+    targets = _targets(stand_rot, traj, preview.com, z_com, ground)
     qpos, errors = _solve_ik(spec, targets, ik_tol, ik_max_iter, dt)
     if swing_roll > 0.0:
-        targets = _roll_swing_soles(spec, targets, qpos[:, spec.qpos_adr], traj.lift / clearance, swing_roll)
+        theta = qpos[:, spec.qpos_adr]
+        targets = _roll_swing_soles(spec, stand, targets, theta, traj.swing, swing_roll)
         qpos, errors = _solve_ik(spec, targets, ik_tol, ik_max_iter, dt)
     theta = qpos[:, spec.qpos_adr]
     _check_limits(spec, theta, limit_margin, dt)
@@ -745,7 +775,8 @@ def plan_walk(
     zmp = np.column_stack([preview.zmp, np.full(T, ground)])
     fz = np.full(T, spec.total_mass * G)  # m (g + z̈_G) with z̈_G = 0
     pattern = Pattern(dt=dt, theta=theta, com=targets.com, zmp=zmp, fz=fz, support=traj.support,
-                      foot_pos=targets.foot_pos, foot_rot=targets.foot_rot, end="hold", joint_names=spec.joint_names)
+                      foot_pos=targets.foot_pos, foot_rot=targets.foot_rot, end="hold",
+                      joint_names=spec.joint_names)
     return WalkingResult(pattern, plan, traj, preview, controller, qpos, errors)
 
 
@@ -808,5 +839,6 @@ def pattern_consistency(spec: RobotSpec, pattern: Pattern) -> Consistency:
         p = pattern.foot_pos[i, k] - R @ data.site_xpos[sk]
         com_err[i] = np.linalg.norm(R @ data.subtree_com[spec.root_body_id] + p - pattern.com[i])
         foot_err[i] = np.linalg.norm(R @ data.site_xpos[so] + p - pattern.foot_pos[i, 1 - k])
-        rot_err[i] = np.linalg.norm(rotation_error(pattern.foot_rot[i, 1 - k], R @ data.site_xmat[so].reshape(3, 3)))
+        R_other = R @ data.site_xmat[so].reshape(3, 3)
+        rot_err[i] = np.linalg.norm(rotation_error(pattern.foot_rot[i, 1 - k], R_other))
     return Consistency(com_err, foot_err, rot_err)

@@ -1,0 +1,85 @@
+# PPO hyperparameters for the balance_env ids, rl-zoo3 style: one entry per
+# "<env id>-<action mode>".  train.py reads the entry, applies the command-line
+# overrides (--timesteps, --n-envs, --hyperparams KEY=VALUE, --env-kwargs) and writes
+# the result to RUN/config.yml, which is what a rerun (--config) and a resume use.
+#
+# Keys that are not PPO constructor arguments:
+#   n_timesteps  total environment steps of the run (all envs together)
+#   n_envs       parallel training envs (SubprocVecEnv when > 1, DummyVecEnv when 1)
+#   normalize    VecNormalize options: observations only by default (norm_reward: false);
+#                `false` turns normalisation off.  The stats are saved as vecnormalize.pkl
+#   zero_init    start as the pure method: the last layer of the mean action
+#                (policy.action_net) has zero weights and bias, so the deterministic
+#                action is exactly 0 and a zero action is the balancer unchanged, bit
+#                for bit.  Exploration starts small: log_std_init = -2 -> std 0.135.
+#                Off for joint_residual (no balancer inside; pure-RL baseline, standard
+#                SB3 init, log_std_init = -1).
+#   env_kwargs   extra BalanceEnv arguments (merged under --env-kwargs)
+# policy_kwargs.activation_fn is a name: tanh, relu, elu, leaky_relu, gelu, silu.
+# learning_rate may be a number or "lin_<x>" (linear decay from x to 0).
+#
+# Budgets: the balancer modes run ~400 env steps/s per core (1000-step, 10 s
+# episodes), the joint_residual mode ~2x faster; 1M steps on 8 envs is ~1 h wall.
+
+_anchors:
+  ppo_method: &ppo_method           # the balancer modes: a small correction of a working method
+    policy: MlpPolicy
+    n_timesteps: 1000000
+    n_envs: 8
+    normalize: {norm_obs: true, norm_reward: false}
+    zero_init: true
+    n_steps: 512                    # x 8 envs = 4096 steps per update (4 episodes)
+    batch_size: 256
+    n_epochs: 10
+    learning_rate: 3.0e-4
+    gamma: 0.99                     # horizon ~1 s: a push is recovered within ~1 s
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    vf_coef: 0.5
+    max_grad_norm: 0.5
+    env_kwargs: {}
+    policy_kwargs:
+      net_arch: {pi: [256, 256], vf: [256, 256]}
+      activation_fn: tanh
+      log_std_init: -2.0
+      ortho_init: true
+  ppo_pure_rl: &ppo_pure_rl         # joint_residual: no balancer, RL from the open-loop pattern
+    <<: *ppo_method
+    n_timesteps: 3000000
+    zero_init: false
+    policy_kwargs:
+      net_arch: {pi: [256, 256], vf: [256, 256]}
+      activation_fn: tanh
+      log_std_init: -1.0
+      ortho_init: true
+
+# ---------------------------------------------------------------- standing, pushes 0.25-1.0 J_cap
+balance_env/HOAP1Stand-v0-residual:
+  <<: *ppo_method
+balance_env/HOAP1Stand-v0-gains:
+  <<: *ppo_method
+balance_env/HOAP1Stand-v0-weights:
+  <<: *ppo_method
+balance_env/HOAP1Stand-v0-gains_weights:
+  <<: *ppo_method
+  n_timesteps: 1500000              # 26-dimensional action
+balance_env/HOAP1Stand-v0-joint_residual:
+  <<: *ppo_pure_rl
+
+# ---------------------------------------------------------------- walking, pushes 0.1-0.4 J_cap
+balance_env/HOAP1Walk-v0-residual:
+  <<: *ppo_method
+  n_timesteps: 2000000
+balance_env/HOAP1Walk-v0-gains:
+  <<: *ppo_method
+  n_timesteps: 2000000
+balance_env/HOAP1Walk-v0-weights:
+  <<: *ppo_method
+  n_timesteps: 2000000
+balance_env/HOAP1Walk-v0-gains_weights:
+  <<: *ppo_method
+  n_timesteps: 3000000
+balance_env/HOAP1Walk-v0-joint_residual:
+  <<: *ppo_pure_rl
+  n_timesteps: 5000000
