@@ -15,7 +15,8 @@ coordinates, so it is continuous across a switch of the support foot.
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 

@@ -36,7 +36,8 @@ import dataclasses
 import hashlib
 import json
 import math
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,7 @@ def make_suite(name: str, episodes: int, seed: int = 0, spec: RobotSpec | None =
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     spec = spec or hoap1()
-    rng = np.random.default_rng([int(seed), _SUITE_IDS[name], 20021]) 
+    rng = np.random.default_rng([int(seed), _SUITE_IDS[name], 20021])
     out: list[Scenario] = []
     if name == "stand-levels":
         pat = _pattern(spec, "stand")
@@ -132,7 +133,8 @@ def make_suite(name: str, episodes: int, seed: int = 0, spec: RobotSpec | None =
             for level in WALK_LEVELS:
                 for _ in range(episodes):
                     t, d = float(rng.uniform(lo, hi)), float(rng.uniform(0, 2 * np.pi))
-                    out.append(Scenario(name, len(out), "walk", dur, (_push_dict(spec, pat, t, level, d, "Ns"),), level))
+                    push = _push_dict(spec, pat, t, level, d, "Ns")
+                    out.append(Scenario(name, len(out), "walk", dur, (push,), level))
         elif name == "walk-random":
             for _ in range(episodes):
                 pushes, t = [], float(rng.uniform(1.0, 2.0))

@@ -49,7 +49,7 @@ import mujoco
 import numpy as np
 
 from .balancer import Balancer
-from .controllers import CONTROLLERS, OpenLoop, make_controller
+from .controllers import CONTROLLERS, make_controller
 from .pattern import SUPPORT_PHASES, Pattern, standing_pattern
 from .phase1 import PendulumGains
 from .pushes import PushConfig, PushGenerator, PushRecord, make_push
@@ -97,7 +97,7 @@ class WorldConfig:
             raise ValueError(f"world.mass_scale must be < 1, got {self.mass_scale}")
 
     @classmethod
-    def coerce(cls, value) -> "WorldConfig":
+    def coerce(cls, value) -> WorldConfig:
         if value is None:
             return cls()
         if isinstance(value, cls):
@@ -219,7 +219,8 @@ class BalanceEnv(gym.Env):
         self.push_config = PushConfig.coerce(pushes)
         self.world = WorldConfig.coerce(world)
         for name, v, lo in (("gain_range", gain_range, 1.0), ("weight_range", weight_range, 1.0),
-                            ("residual_scale", residual_scale, 0.0), ("joint_residual_scale", joint_residual_scale, 0.0)):
+                            ("residual_scale", residual_scale, 0.0),
+                            ("joint_residual_scale", joint_residual_scale, 0.0)):
             if not (np.isfinite(v) and v >= lo):
                 raise ValueError(f"{name} must be a finite number >= {lo}, got {v!r}")
         self.gain_range, self.weight_range = float(gain_range), float(weight_range)
@@ -360,12 +361,14 @@ class BalanceEnv(gym.Env):
         try:
             a = np.asarray(action, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"action must be an array of {self.action_space.shape[0]} numbers, got {action!r}") from exc
+            n = self.action_space.shape[0]
+            raise ValueError(f"action must be an array of {n} numbers, got {action!r}") from exc
         if a.shape != self.action_space.shape:
             raise ValueError(f"action has shape {a.shape}; action_mode {self.action_mode!r} needs shape "
                              f"{self.action_space.shape}")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got NaN/inf at indices {np.flatnonzero(~np.isfinite(a)).tolist()}")
+            bad = np.flatnonzero(~np.isfinite(a)).tolist()
+            raise ValueError(f"action must be finite, got NaN/inf at indices {bad}")
         return np.clip(a, -1.0, 1.0)
 
     def _apply_action(self, a: np.ndarray) -> None:
@@ -376,7 +379,8 @@ class BalanceEnv(gym.Env):
         if mode in ("gains", "gains_weights"):
             g = ctrl.nominal_gains
             scale = self.gain_range ** a[:6]
-            ctrl.set_gains(PendulumGains(kp=tuple(np.asarray(g.kp) * scale[:3]), kd=tuple(np.asarray(g.kd) * scale[3:6])))
+            ctrl.set_gains(PendulumGains(kp=tuple(np.asarray(g.kp) * scale[:3]),
+                                         kd=tuple(np.asarray(g.kd) * scale[3:6])))
         if mode in ("weights", "gains_weights"):
             w = a[6:] if mode == "gains_weights" else a
             ctrl.set_weights(ctrl.nominal_weights * self.weight_range ** w)

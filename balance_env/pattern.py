@@ -116,7 +116,7 @@ class Pattern:
                 os.unlink(tmp)
 
     @classmethod
-    def load(cls, path: str | Path) -> "Pattern":
+    def load(cls, path: str | Path) -> Pattern:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"pattern file not found: {path}")

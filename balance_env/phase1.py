@@ -59,7 +59,7 @@ class PendulumGains:
                 raise ValueError(f"{name} must be 3 finite non-negative gains (x, y, z), got {getattr(self, name)!r}")
 
     @classmethod
-    def critically_damped(cls, com_height: float, *, ratio: float = 2.0, kz: float = 400.0) -> "PendulumGains":
+    def critically_damped(cls, com_height: float, *, ratio: float = 2.0, kz: float = 400.0) -> PendulumGains:
         """Gains for a COG at ``com_height``: ``k_p = ratio·ζ``, error dynamics
         critically damped (``k_d = 2 sqrt(k_p − ζ)``); ``ratio = 2`` makes the
         horizontal law a capture-point law (referential ZMP at ``2·(x + ẋ/ω)`` of the
@@ -73,7 +73,7 @@ class PendulumGains:
         """The paper's ``(K, D)`` at control period ``dt``."""
         return np.asarray(self.kp, dtype=float) * dt * dt, np.asarray(self.kd, dtype=float) * dt
 
-    def scaled(self, kp_scale, kd_scale) -> "PendulumGains":
+    def scaled(self, kp_scale, kd_scale) -> PendulumGains:
         return PendulumGains(kp=tuple(np.asarray(self.kp) * kp_scale), kd=tuple(np.asarray(self.kd) * kd_scale))
 
 

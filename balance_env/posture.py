@@ -84,7 +84,8 @@ def standing_posture(
     A = np.zeros((18, nv))
     e = np.zeros(18)
     err = np.inf
-    for it in range(1, max_iter + 1):
+    it = 0
+    for it in range(1, max_iter + 1):  # noqa: B007 (reported)
         data.qpos[:] = q
         forward_kinematics(model, data)
         r = 0

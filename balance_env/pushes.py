@@ -58,7 +58,7 @@ class PushConfig:
             raise ValueError(f"push duration must be > 0 s, got {self.duration!r}")
 
     @classmethod
-    def coerce(cls, value) -> "PushConfig | None":
+    def coerce(cls, value) -> PushConfig | None:
         """``None``, a :class:`PushConfig`, or a dict of its fields."""
         if value is None or isinstance(value, cls):
             return value

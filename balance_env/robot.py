@@ -19,8 +19,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -115,7 +115,7 @@ class RobotSpec:
         joint_names: Sequence[str] | None = None,
         stand_seed: Mapping[str, float] | None = None,
         name: str | None = None,
-    ) -> "RobotSpec":
+    ) -> RobotSpec:
         """Describe the humanoid in an MJCF file.
 
         Args:
@@ -250,7 +250,7 @@ class RobotSpec:
         _freeze(spec)
         return spec
 
-    def _derive(self, model: mujoco.MjModel) -> "RobotSpec":
+    def _derive(self, model: mujoco.MjModel) -> RobotSpec:
         jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in self.joint_names]
         act_of_joint = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)
                         if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
@@ -284,7 +284,8 @@ class RobotSpec:
         fsr_pos, fsr_adr, fsr_sites = [], [], []
         for f, fsr in zip(foot_ids, self.fsr_sensors):
             half.append(_sole_half_extents(model, f))
-            fsr_pos.append(np.array([model.site_pos[model.sensor_objid[model.sensor(n).id]] for n in fsr]).reshape(-1, 3))
+            sites = [model.sensor_objid[model.sensor(n).id] for n in fsr]
+            fsr_pos.append(np.array([model.site_pos[s] for s in sites]).reshape(-1, 3))
             fsr_adr.append(np.array([model.sensor_adr[model.sensor(n).id] for n in fsr], dtype=int))
             fsr_sites.append(np.array([model.sensor_objid[model.sensor(n).id] for n in fsr], dtype=int))
         masses = {model.body(b).name: float(model.body_mass[b]) for b in range(1, model.nbody)}
@@ -395,7 +396,7 @@ def _sole_half_extents(model: mujoco.MjModel, foot_id: int) -> np.ndarray:
     return model.geom_size[g][:2].copy()
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def hoap1() -> RobotSpec:
     """The built-in Fujitsu HOAP-1 (``assets/hoap1.xml``), joints in HOAP order."""
     return RobotSpec.from_mjcf(
@@ -412,7 +413,7 @@ def hoap1() -> RobotSpec:
 BIPED25_XML = ASSETS / "biped25.xml"
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def biped25() -> RobotSpec:
     """The second robot (``assets/biped25.xml``): a HOAP-2-like 25-DOF humanoid with a
     waist, a neck, wrists and roll–pitch–yaw hips, described by its MJCF alone (sole

@@ -9,7 +9,8 @@ point of the trunk, held for a whole number of ticks so that its impulse is exac
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -120,7 +121,7 @@ class Simulation:
             raise SimulationUnstable(f"simulation unstable at t = {self.time:.3f} s")
 
     def run(self, controller: Callable[[Measurement], np.ndarray], duration: float,
-            callback: Callable[["Simulation", Measurement, np.ndarray], bool | None] | None = None) -> None:
+            callback: Callable[[Simulation, Measurement, np.ndarray], bool | None] | None = None) -> None:
         """Run ``controller`` (measurement → joint targets) for ``duration`` seconds.
         ``callback(sim, measurement, ctrl)`` is called every tick; returning True stops."""
         for _ in range(int(round(duration / self.dt))):

@@ -8,9 +8,10 @@ builds such a walk in four stages:
 1. :class:`FootstepPlan`: where each foot lands (side, x, y, yaw) and the timing
    (step period, double-support fraction, initial and final double support).
 2. :func:`plan_trajectories`: per control tick, the support phase, both sole poses
-   (smooth swing trajectories with a ``clearance`` bump) and the **reference ZMP**: at
-   the centre of the support sole in single support, moving by a quintic smoothstep
-   from sole centre to sole centre in double support.
+   (smooth swing trajectories with a ``clearance`` bump) and the **reference ZMP**: in
+   single support on the support sole (its centre moved :data:`ZMP_INSET` towards the
+   other foot, see below), moving by a quintic smoothstep from sole to sole in double
+   support.
 3. :class:`PreviewController`: the COG that realises the reference ZMP on the
    **cart-table model** (Kajita et al., "Biped walking pattern generation by using
    preview control of zero-moment point", ICRA 2003).  The robot is a cart of mass
@@ -36,6 +37,16 @@ The IK moves the 12 leg joints and the floating base; the arms hold their standi
 angles.  With the arms fixed, the 18 task rows (two sole poses, the COG, the trunk
 orientation) determine the 18 unknowns exactly; the pull towards the standing angles
 only acts when the solve is damped near a singularity.
+
+**Ankle rolls (HOAP-1 specific numbers).**  With an upright trunk and flat soles each
+leg's ankle roll equals minus its hip roll, i.e. the lateral lean of the leg, and
+HOAP-1's ankle rolls have ±18°: 10° of margin leaves ±8°.  With the single-support ZMP
+at the sole centre (±3.9 cm) and 0.56 s of single support the COG sways ±3.5 cm, the
+trunk ±4.5 cm (it also balances the swing leg), and the ankles need 15°.  Two details
+keep them inside: the single-support ZMP moved 2 cm towards the other foot (COG sway
+±1.7 cm, ZMP still 12.5 mm inside the sole), and the swing sole rolled with its leg
+at mid-swing (:func:`plan_walk`'s ``swing_roll``; it lands flat), which matters for
+sideways steps.
 """
 
 from __future__ import annotations
@@ -406,7 +417,7 @@ def plan_trajectories(plan: FootstepPlan, *, dt: float = 0.001, clearance: float
     support sole's centre moved ``zmp_inset`` towards the other foot, and moves by
     :func:`smoothstep` between two such points in double support (so it stays inside
     the support polygon: every point of the segment between two points of the hull is
-    at least as far inside it as the nearer end)."""
+    at least as far inside it as its shallower end)."""
     _positive("dt", dt)
     _positive("clearance", clearance)
     phases = _phases(plan, dt, zmp_inset)
@@ -752,7 +763,8 @@ def plan_walk(
         raise ValueError(f"swing_roll must lie in [0, 1], got {swing_roll!r}")
     max_inset = float(np.min(spec.sole_half_extents[:, 1])) - 0.005
     if not 0.0 <= zmp_inset <= max_inset:
-        raise ValueError(f"zmp_inset must lie in [0, {max_inset:.4f}] m (5 mm inside the sole), got {zmp_inset!r}")
+        raise ValueError(f"zmp_inset must lie in [0, {max_inset:.4f}] m (5 mm inside the sole), "
+                         f"got {zmp_inset!r}")
     check_footprints(plan, spec.sole_half_extents)
     stand = _standing_data(spec)
     stand_pos, stand_rot = _standing_soles(stand, spec)
@@ -797,8 +809,9 @@ def walking_pattern(
         com_height: COG height above the ground (m); default the standing COG's.
         clearance: swing-foot lift at mid-swing (m).
         dt: the pattern period (s); the preview controller is designed at it.
-        options: ``horizon`` (s), ``q_e``, ``r`` (preview weights), ``ik_tol``,
-            ``ik_max_iter``, ``limit_margin`` (rad): see :func:`plan_walk`.
+        options: ``zmp_inset`` (m), ``swing_roll``, ``horizon`` (s), ``q_e``, ``r``
+            (preview weights), ``ik_tol``, ``ik_max_iter``, ``limit_margin`` (rad):
+            see :func:`plan_walk`.
 
     ``ᶜᵐᵈx_G`` is the preview-control COG at constant height, ``ᶜᵐᵈx_Z`` its cart-table
     ZMP (on the ground), ``ᶜᵐᵈf_z = m g``; ``ᶜᵐᵈθ`` reproduces the COG and both sole

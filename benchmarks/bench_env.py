@@ -44,7 +44,7 @@ def main(argv=None) -> None:
     for mode in ACTION_MODES:
         env = gym.make(args.env, action_mode=mode, **kwargs)
         zero = np.zeros(env.action_space.shape, np.float32)
-        sps = _time_env(env, args.steps, lambda: zero)
+        sps = _time_env(env, args.steps, lambda z=zero: z)
         dt = env.unwrapped.control_period
         print(f"{mode:<36}{sps:>10.0f}{sps * dt:>13.1f}")
         env.close()

@@ -127,7 +127,8 @@ def test_random_and_extreme_actions_never_crash(mode, seed, extreme):
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     for _ in range(40):
-        a = rng.choice([-1.0, 1.0], size=env.action_space.shape) if extreme else rng.uniform(-1, 1, env.action_space.shape)
+        shape = env.action_space.shape
+        a = rng.choice([-1.0, 1.0], size=shape) if extreme else rng.uniform(-1, 1, shape)
         obs, r, term, trunc, info = env.step(a.astype(np.float32))
         assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
         assert np.isfinite(r)

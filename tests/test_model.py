@@ -151,7 +151,8 @@ def test_defaults_added_to_a_bare_mjcf(tmp_path):
     text = text.replace('<geom name="floor"', '<geom name="notfloor" type="box" size="0.01 0.01 0.01" pos="3 3 1"'
                         ' contype="0" conaffinity="0"/><!--')
     text = text.replace('material="grid" contype="1" conaffinity="1"/>', '-->', 1)
-    text = text.replace('<site name="r_sole" pos="0 0 -0.040"/>', "").replace('<site name="l_sole" pos="0 0 -0.040"/>', "")
+    for side in "rl":
+        text = text.replace(f'<site name="{side}_sole" pos="0 0 -0.040"/>', "")
     p = tmp_path / "bare.xml"
     p.write_text(text)
     s2 = RobotSpec.from_mjcf(p, trunk="trunk", feet=("r_foot", "l_foot"))
@@ -193,7 +194,9 @@ def test_missing_and_corrupt_files(tmp_path):
 
 
 def test_spec_is_immutable(spec):
-    with pytest.raises(Exception):
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
         spec.name = "x"
     with pytest.raises(ValueError):
         spec.lower[0] = 0.0
