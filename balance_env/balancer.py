@@ -25,7 +25,7 @@ from .phase1 import PendulumGains, ReferentialCOG
 from .phase2 import WholeBodySolver
 from .robot import RobotSpec
 from .sensors import Measurement
-from .support import support_polygon
+from .support import ConvexPolygon, support_polygon
 
 __all__ = ["BalancerConfig", "BalancerRecord", "Balancer", "support_side"]
 
@@ -151,12 +151,13 @@ class Balancer:
         self.phase1.reset(meas.com, sample.com)
         self.guarded = False
 
-    def polygon(self, sample: PatternSample) -> np.ndarray:
+    def polygon(self, sample: PatternSample) -> ConvexPolygon:
         """The pattern's support polygon at ``sample`` (cached while it is unchanged)."""
         key = (sample.support, sample.feet.pos.tobytes())
         if key != self._polygon_key:
             contact = {"double": (True, True), "right": (True, False), "left": (False, True)}[sample.support]
-            self._polygon = support_polygon(sample.feet.pos, sample.feet.rot, self.spec.sole_half_extents, contact)
+            self._polygon = ConvexPolygon(
+                support_polygon(sample.feet.pos, sample.feet.rot, self.spec.sole_half_extents, contact))
             self._polygon_key = key
         return self._polygon
 
@@ -196,13 +197,11 @@ class Balancer:
         rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
         return self.theta_ref, rec
 
-    def _update_guard(self, meas: Measurement, polygon: np.ndarray) -> None:
-        from .support import edge_margin
-
+    def _update_guard(self, meas: Measurement, polygon: ConvexPolygon) -> None:
         if not np.isfinite(meas.zmp[0]):
             self.guarded = True
             return
-        margin = edge_margin(polygon, meas.zmp)
+        margin = polygon.margin(meas.zmp)
         if self.guarded:
             if margin > self.config.guard_release * float(np.min(self.spec.sole_half_extents)):
                 self.guarded = False

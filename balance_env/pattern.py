@@ -75,10 +75,14 @@ class Pattern:
         return len(self) * self.dt
 
     def index(self, tick: int) -> int:
-        n = len(self)
+        n = self._n
         if self.end == "loop":
             return tick % n
-        return min(tick, n - 1)
+        return tick if tick < n else n - 1
+
+    @functools.cached_property
+    def _n(self) -> int:
+        return len(self.theta)
 
     def sample(self, tick: int) -> PatternSample:
         k = self.index(tick)
@@ -105,11 +109,13 @@ class Pattern:
         """Write an ``.npz`` atomically (a crash never leaves half a file)."""
         path = Path(path)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-        os.close(fd)
         try:
-            np.savez(tmp, dt=self.dt, theta=self.theta, com=self.com, zmp=self.zmp, fz=self.fz,
-                     support=self.support, foot_pos=self.foot_pos, foot_rot=self.foot_rot,
-                     end=self.end, joint_names=np.array(self.joint_names))
+            with os.fdopen(fd, "wb") as f:  # a file object: np.savez must not append ".npz"
+                np.savez(f, dt=self.dt, theta=self.theta, com=self.com, zmp=self.zmp, fz=self.fz,
+                         support=self.support, foot_pos=self.foot_pos, foot_rot=self.foot_rot,
+                         end=self.end, joint_names=np.array(self.joint_names))
+                f.flush()
+                os.fsync(f.fileno())
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
@@ -125,7 +131,7 @@ class Pattern:
                 return cls(dt=float(z["dt"]), theta=z["theta"], com=z["com"], zmp=z["zmp"], fz=z["fz"],
                            support=z["support"], foot_pos=z["foot_pos"], foot_rot=z["foot_rot"],
                            end=str(z["end"]), joint_names=tuple(str(s) for s in z["joint_names"]))
-        except (KeyError, ValueError, OSError) as exc:
+        except (KeyError, ValueError, OSError, EOFError) as exc:
             raise ValueError(f"{path} is not a valid pattern file: {exc}") from exc
 
 

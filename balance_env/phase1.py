@@ -37,7 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .support import clamp_to_polygon
+from .support import ConvexPolygon, clamp_to_polygon
 
 __all__ = ["PendulumGains", "Phase1Output", "ReferentialCOG"]
 
@@ -160,7 +160,10 @@ class ReferentialCOG:
         if self.clamp:
             if polygon is None:
                 raise ValueError("the clamped phase 1 needs the support polygon")
-            zc = clamp_to_polygon(polygon, zmp_ref[:2], self.zmp_margin)
+            if isinstance(polygon, ConvexPolygon):
+                zc = polygon.clamp(zmp_ref[:2], self.zmp_margin)
+            else:
+                zc = clamp_to_polygon(polygon, zmp_ref[:2], self.zmp_margin)
             if zc[0] != zmp_ref[0] or zc[1] != zmp_ref[1]:
                 zmp_ref[:2] = zc
                 clamped = True

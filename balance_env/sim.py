@@ -140,9 +140,10 @@ def fallen(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData, nominal_
         return True
     if data.xmat[b][8] < np.cos(np.deg2rad(45.0)):  # z-axis of the trunk vs world z
         return True
-    feet = spec.foot_body_ids
-    for c in data.contact[: data.ncon]:
-        b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
-        if b1 == 0 and b2 not in feet or b2 == 0 and b1 not in feet:
-            return True
-    return False
+    if data.ncon == 0:
+        return False
+    b1 = model.geom_bodyid[data.contact.geom1]
+    b2 = model.geom_bodyid[data.contact.geom2]
+    other = np.where(b1 == 0, b2, np.where(b2 == 0, b1, -1))  # the robot body touching the world
+    touching = other[other > 0]
+    return bool(np.any((touching != spec.foot_body_ids[0]) & (touching != spec.foot_body_ids[1])))

@@ -24,6 +24,7 @@ __all__ = [
     "edge_margin",
     "ray_distance",
     "capture_impulse",
+    "ConvexPolygon",
 ]
 
 
@@ -70,6 +71,26 @@ def _edges(poly: np.ndarray):
     n = np.stack([d[:, 1], -d[:, 0]], axis=1)  # outward normal for a CCW polygon
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     return a, b, n
+
+
+class ConvexPolygon:
+    """A counter-clockwise convex polygon with its edge normals precomputed, for the
+    per-tick margin and clamp queries."""
+
+    def __init__(self, vertices: np.ndarray):
+        self.vertices = np.asarray(vertices, dtype=float)
+        self._a, self._b, self._n = _edges(self.vertices)
+        self._offset = np.einsum("ij,ij->i", self._a, self._n)
+
+    def margin(self, p) -> float:
+        """Signed distance from ``p`` to the boundary (positive inside)."""
+        return float(np.min(self._offset - self._n @ np.asarray(p)[:2]))
+
+    def clamp(self, p, margin: float = 0.0) -> np.ndarray:
+        """The nearest point to ``p`` of the polygon shrunk by ``margin``."""
+        if self.margin(p) >= margin:
+            return np.asarray(p, dtype=float)[:2].copy()
+        return clamp_to_polygon(self.vertices, p, margin)
 
 
 def edge_margin(poly: np.ndarray, p: np.ndarray) -> float:

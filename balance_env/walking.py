@@ -664,16 +664,17 @@ class _Targets(NamedTuple):
     trunk_rot: np.ndarray  # (T, 3, 3)
 
 
-def _targets(stand_rot: np.ndarray, traj: PlanTrajectories, com_xy: np.ndarray, z_com: float,
-             ground: float) -> _Targets:
+def _targets(stand_rot: np.ndarray, trunk_stand_rot: np.ndarray, traj: PlanTrajectories, com_xy: np.ndarray,
+             z_com: float, ground: float) -> _Targets:
     """Soles at their planned poses, flat (their standing tilt ``stand_rot`` turned by
-    the planned yaw); the COG at constant height; the trunk upright, turned by the
-    feet's mean yaw."""
+    the planned yaw); the COG at constant height; the trunk at its standing (upright)
+    orientation ``trunk_stand_rot``, turned by the feet's mean yaw."""
     tilt = np.einsum("kij,kjl->kil", _rot_z(-np.array([_yaw(R) for R in stand_rot])), stand_rot)
     foot_rot = np.einsum("tkij,kjl->tkil", _rot_z(traj.feet[..., 2]), tilt)
     foot_pos = np.concatenate([traj.feet[..., :2], (ground + traj.lift)[..., None]], axis=2)
     com = np.column_stack([com_xy, np.full(len(com_xy), z_com)])
-    return _Targets(foot_pos, foot_rot, com, _rot_z(traj.feet[..., 2].mean(axis=1)))
+    trunk_rot = _rot_z(traj.feet[..., 2].mean(axis=1)) @ trunk_stand_rot
+    return _Targets(foot_pos, foot_rot, com, trunk_rot)
 
 
 def _solve_ik(spec: RobotSpec, targets: _Targets, tol: float, max_iter: int,
@@ -774,7 +775,8 @@ def plan_walk(
     traj = plan_trajectories(plan, dt=dt, clearance=clearance, zmp_inset=zmp_inset)
     controller = PreviewController.design(z_com - ground, dt=dt, horizon=horizon, q_e=q_e, r=r)
     preview = controller.track(traj.zmp_ref, com0=com0[:2])
-    targets = _targets(stand_rot, traj, preview.com, z_com, ground)
+    trunk_rot = stand.xmat[spec.trunk_body_id].reshape(3, 3)
+    targets = _targets(stand_rot, trunk_rot, traj, preview.com, z_com, ground)
     qpos, errors = _solve_ik(spec, targets, ik_tol, ik_max_iter, dt)
     if swing_roll > 0.0:
         theta = qpos[:, spec.qpos_adr]

@@ -3,7 +3,6 @@
 import warnings
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -197,7 +196,9 @@ def test_stands_20s_without_pushes():
 
 def test_exact_push_is_survived_and_momentum_balances(spec):
     """0.5 N·s forward: the robot stays up, and the COG's momentum change equals the
-    impulse plus the ground's (contact forces integrated over the push)."""
+    impulse plus the ground's.  The ground's impulse is read from the constraint force
+    on the free joint's translational DOFs (the net contact force, world frame); joint
+    limits and servos are internal and do not appear there."""
     env = BalanceEnv(pushes=None, control_period=0.001)
     env.reset(seed=0)
     for _ in range(100):
@@ -206,22 +207,38 @@ def test_exact_push_is_survived_and_momentum_balances(spec):
     v0 = sim.measure().com_vel.copy()
     rec = env.push((0.5, 0.0, 0.0), duration=0.05)
     ground = np.zeros(3)
-    f6 = np.zeros(6)
     for _ in range(50):
         env.step(np.zeros(3))
-        # contact forces of the step just taken, world frame
-        for i, c in enumerate(sim.data.contact[: sim.data.ncon]):
-            mujoco.mj_contactForce(sim.model, sim.data, i, f6)
-            sign = 1.0 if sim.model.geom_bodyid[c.geom2] != 0 else -1.0  # force on the robot
-            ground += sign * (c.frame.reshape(3, 3).T @ f6[:3]) * sim.dt
+        ground += sim.data.qfrc_constraint[0:3] * sim.dt  # of the step just taken
     v1 = sim.measure().com_vel
     dp = spec.total_mass * (v1 - v0)
-    assert rec.magnitude == pytest.approx(0.5)
-    assert dp[0] == pytest.approx(0.5 + ground[0], abs=0.01 * 0.5)
+    gravity = spec.total_mass * np.array([0.0, 0.0, -9.81]) * 50 * sim.dt
+    assert rec.magnitude == pytest.approx(0.5) and rec.ratio == pytest.approx(0.5 / rec.j_cap)
+    np.testing.assert_allclose(dp, np.array([0.5, 0.0, 0.0]) + ground + gravity, atol=0.01 * 0.5)
+    assert abs(ground[0]) > 0.05  # the ground did push back: J/m alone would be wrong here
     for _ in range(3000):
         _, _, term, _, info = env.step(np.zeros(3))
         assert not term
     assert info["pushes"][0]["impulse"] == [0.5, 0.0, 0.0]
+
+
+def test_push_on_a_free_floating_body_changes_its_velocity_by_j_over_m(spec):
+    """No floor contact, no gravity: Δv_COM = J / m to within 1 %."""
+    model = spec.make_model()
+    model.opt.gravity[:] = 0.0
+    sim = Simulation(spec, model)
+    q = spec.stand_qpos.copy()
+    q[2] += 0.5  # in the air
+    sim.reset(q)
+    from balance_env.sim import Push
+
+    v0 = sim.measure().com_vel.copy()
+    sim.schedule_push(Push(0.0, (0.3, -0.2, 0.1), 0.05))
+    for _ in range(80):
+        sim.step(spec.stand_joint_angles)
+    dv = sim.measure().com_vel - v0
+    expected = np.array([0.3, -0.2, 0.1]) / spec.total_mass
+    assert np.linalg.norm(dv - expected) < 0.01 * np.linalg.norm(expected)
 
 
 def test_world_perturbation_changes_the_world_not_the_controller(spec):

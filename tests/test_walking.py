@@ -229,5 +229,12 @@ def test_bad_plans_are_refused(spec):
         walking_pattern(spec, onto_the_other_foot)
     with pytest.raises(ValueError, match="clearance"):
         walking_pattern(spec, clearance=-0.01)
-    with pytest.raises(ValueError, match="l_ankle_roll|r_ankle_roll"):  # too wide a step for the ankles
-        walking_pattern(spec, FootstepPlan.lateral(spec, step_width=0.04))
+    with pytest.raises(ValueError, match="zmp_inset"):
+        walking_pattern(spec, zmp_inset=0.03)  # closer than 5 mm to the sole's edge
+
+
+def test_sole_centre_zmp_needs_the_ankle_rolls_past_their_margin(spec):
+    """Why the single-support ZMP is moved inwards: at the sole centre the COG sways so
+    far that HOAP-1's ankle rolls (±18°) come within 10° of their limits."""
+    with pytest.raises(ValueError, match="ankle_roll"):
+        walking_pattern(spec, zmp_inset=0.0)

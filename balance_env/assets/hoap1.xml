@@ -56,7 +56,9 @@
     joint damping 0.05 N m s/rad (gearbox friction), no joint stiffness.
   HOAP's 5 rad/s servo speed limit is not modelled (MuJoCo has no velocity clamp).
 
-  Contacts: every geom can touch the floor (so that a fall is detected by contact);
+  Contacts: stiff soft-contact (solref 0.005 s, damping ratio 1; MuJoCo's default 0.02
+  lets a standing sole sink 0.34 mm and roll 0.7 deg in single support; 0.005 = 5 dt
+  stays stable at 1 ms).  Every geom can touch the floor (so that a fall is detected by contact);
   robot-robot contacts are off (contype 2 / conaffinity 1, floor 1 / 1), because
   self-collisions of neighbouring links only add noise in balance studies.
 -->
@@ -66,7 +68,7 @@
 
   <default>
     <joint type="hinge" armature="0.01" damping="0.05" limited="true"/>
-    <geom contype="2" conaffinity="1" condim="3" friction="1.0 0.005 0.0001"
+    <geom contype="2" conaffinity="1" condim="3" friction="1.0 0.005 0.0001" solref="0.005 1"
           mass="0" rgba="0.85 0.85 0.88 1"/>
     <position kp="2000" kv="8" forcerange="-9 9" inheritrange="1"/>
     <site size="0.005" rgba="1 0.2 0.2 0.6" group="3"/>

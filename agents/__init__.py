@@ -1,0 +1,63 @@
+"""RL agents for balance_env: PPO and SAC (stable-baselines3) on top of the balancer.
+
+Training is ``train.py`` (``python train.py --help``); hyperparameters are
+``agents/hyperparams/{ppo,sac}.yml``, one entry per ``<env id>-<action mode>``.
+Evaluators load a trained agent with :func:`load_agent`::
+
+    from agents import load_agent
+    agent = load_agent("ppo:runs/ppo_stand_residual_s0/final_model.zip")
+    env = agent.make_env()            # the run's env id, action mode and env kwargs
+    obs, _ = env.reset(seed=123)
+    action = agent.predict(obs)       # deterministic, observation normalisation applied
+
+Zero-initialised start (``zero_init: true`` in the YAML; the ``gains``, ``weights``,
+``gains_weights`` and ``residual`` modes)
+    A zero action is the pure method (the balancer unchanged, bit for bit).  A fresh
+    policy's mean-action layer (PPO ``policy.action_net``, SAC ``actor.mu``) has zero
+    weights and zero bias, so its deterministic action is exactly 0 whatever the
+    observation: the untrained agent *is* the pure method, and learning starts from it.
+    Exploration starts small: PPO ``log_std`` = ``policy_kwargs.log_std_init`` = -2
+    (std 0.135 in action units); SAC's ``actor.log_std`` layer gets zero weights and bias
+    ``log_std_init`` = -2 (std 0.135 before the tanh), and SAC's warm-up steps
+    (``learning_starts``) are collected with this policy (``warmup: policy``), not
+    SB3's uniform random actions.  ``joint_residual`` (no balancer: the pure-RL
+    baseline) keeps SB3's standard initialisation (``zero_init: false``).
+
+Seeds (``--seed s``, ``0 <= s <= 8999``); the three ranges never overlap
+    * training env ``rank``: ``1_000_000 + s*1000 + rank`` (i.e. in [1e6, 1e7)); a
+      resumed run continues with the next ranks of the same block;
+    * evaluation during training (the held-out eval env, reseeded identically before
+      every evaluation): ``10_000_000 + s*1000`` (in [1e7, 1.9e7));
+    * the benchmark's evaluation suites use seeds below 1_000_000: no training or
+      training-time evaluation episode starts from one of them.
+    The model's own generators (torch, numpy, action sampling) are seeded with ``s``.
+
+Run folder (``--out RUN``)::
+
+    RUN/config.yml                     the exact config (rerun: train.py --config RUN/config.yml)
+    RUN/final_model.zip                model at the end (also after Ctrl-C / SIGTERM)
+    RUN/vecnormalize.pkl               its observation-normalisation statistics
+    RUN/best_model.zip                 best evaluation mean reward so far
+    RUN/best_model_vecnormalize.pkl    ... and its statistics; best_model.yml: reward, fall rate
+    RUN/checkpoints/rl_model_<N>_steps.zip, rl_model_vecnormalize_<N>_steps.pkl
+    RUN/result.yml                     status (completed / interrupted), steps, wall time, steps/s
+    RUN/progress.csv, RUN/monitor/     SB3 logs; TensorBoard events in RUN/tensorboard/
+                                       (or --tensorboard-log DIR/<run name>)
+    RUN/evaluations.npz                EvalCallback's evaluation log
+"""
+
+from .common import (
+    ALGO_NAMES,
+    EVAL_SEED_BASE,
+    MAX_SEED,
+    SEED_STRIDE,
+    TRAIN_SEED_BASE,
+    Agent,
+    eval_env_seed,
+    evaluate_agent,
+    load_agent,
+    train_env_seed,
+)
+
+__all__ = ["ALGO_NAMES", "TRAIN_SEED_BASE", "EVAL_SEED_BASE", "SEED_STRIDE", "MAX_SEED", "Agent", "load_agent",
+           "evaluate_agent", "train_env_seed", "eval_env_seed"]

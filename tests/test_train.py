@@ -1,0 +1,449 @@
+"""train.py, agents/: hyperparameters, zero-initialised start, training, reloading in a
+fresh process, TensorBoard scalars, resume, Ctrl-C, reruns, loader errors.
+
+Budgets are tiny (0.5 s episodes, ~1000 PPO / ~500 SAC steps) so the file runs in about a
+minute on 2 cores with ``-n 2``.  Nothing here needs the walking pattern.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+import train
+from agents import common, load_agent
+from agents.common import ALGO_NAMES, EVAL_SEED_BASE, MAX_SEED, TRAIN_SEED_BASE
+
+ROOT = Path(__file__).resolve().parents[1]
+STAND = "balance_env/HOAP1Stand-v0"
+WALK = "balance_env/HOAP1Walk-v0"
+MODES = ("gains", "weights", "gains_weights", "residual", "joint_residual")
+METHOD_MODES = ("gains", "weights", "gains_weights", "residual")
+SHORT = {"episode_duration": 0.5}
+TINY = {
+    "ppo": ["--timesteps", "1024", "--hyperparams", "n_steps=128", "batch_size=64", "n_epochs=2",
+            "--eval-freq", "512", "--checkpoint-freq", "512"],
+    "sac": ["--timesteps", "500", "--hyperparams", "learning_starts=100", "batch_size=64", "gradient_steps=1",
+            "buffer_size=2000", "policy_kwargs={net_arch: [64, 64]}", "--eval-freq", "250",
+            "--checkpoint-freq", "250"],
+}
+SUB_ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+common.limit_threads(1)  # the in-process env steps below
+torch.set_num_threads(1)
+
+
+def run_train(args: list[str], timeout: float = 240) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "--verbose", "0", "--no-progress", *args],
+                          cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"train.py failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def tiny_args(algo: str, mode: str, out: Path, n_envs: int = 1, extra=()) -> list[str]:
+    return ["--algo", algo, "--action-mode", mode, "--n-envs", str(n_envs), "--env-kwargs", json.dumps(SHORT),
+            "--eval-episodes", "2", "--out", str(out), *TINY[algo], *extra]
+
+
+EVAL_SNIPPET = """
+import json, sys
+from agents import evaluate_agent, load_agent
+agent = load_agent(sys.argv[1])
+eps = evaluate_agent(agent, episodes=2, seed=int(sys.argv[2]))
+vn = agent.vecnormalize
+print("RESULT " + json.dumps({"env_id": agent.env_id, "action_mode": agent.action_mode, "episodes": eps,
+      "obs_mean": vn.obs_rms.mean.tolist() if vn is not None else None}))
+"""
+
+
+def eval_fresh_process(spec: str, seed: int = 123) -> dict:
+    proc = subprocess.run([sys.executable, "-c", EVAL_SNIPPET, spec, str(seed)], cwd=ROOT, env=SUB_ENV,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, f"evaluation failed:\n{proc.stdout}\n{proc.stderr}"
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1]
+    return json.loads(line[len("RESULT "):])
+
+
+def scalars(tb_dir: Path) -> dict[str, list[tuple[int, float]]]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ea = EventAccumulator(str(tb_dir), size_guidance={"scalars": 0})
+    ea.Reload()
+    return {t: [(e.step, e.value) for e in ea.Scalars(t)] for t in ea.Tags()["scalars"]}
+
+
+def parse_cfg(argv: list[str]) -> dict:
+    return train.config_new(train.build_parser().parse_args(argv), argv)
+
+
+# ---------------------------------------------------------------------------------- hyperparameters, seeds
+@pytest.mark.parametrize("algo", ALGO_NAMES)
+def test_yaml_has_every_env_and_mode(algo):
+    for env_id in (STAND, WALK):
+        for mode in MODES:
+            hp = common.load_hyperparams(algo, env_id, mode)
+            assert hp["n_timesteps"] > 0 and hp["n_envs"] >= 1 and hp["policy"] == "MlpPolicy"
+            assert hp["normalize"] == {"norm_obs": True, "norm_reward": False}
+            assert hp["zero_init"] is (mode != "joint_residual")
+            assert "net_arch" in hp["policy_kwargs"]
+            if hp["zero_init"]:
+                assert hp["policy_kwargs"]["log_std_init"] == -2.0
+            kw = common.algo_kwargs(algo, hp)
+            assert "n_timesteps" not in kw and isinstance(kw["policy_kwargs"]["activation_fn"], type)
+    with pytest.raises(KeyError, match="known entries"):
+        common.load_hyperparams(algo, STAND, "nope")
+
+
+def test_seed_ranges_are_disjoint():
+    train_seeds = {common.train_env_seed(s, r) for s in (0, 1, MAX_SEED) for r in (0, 1, 999)}
+    eval_seeds = {common.eval_env_seed(s, i) for s in (0, 1, MAX_SEED) for i in (0, 999)}
+    assert min(train_seeds) == TRAIN_SEED_BASE >= 1_000_000  # the benchmark's suites use seeds < 1_000_000
+    assert max(train_seeds) < EVAL_SEED_BASE <= min(eval_seeds)
+    assert common.train_env_seed(3, 2) == TRAIN_SEED_BASE + 3 * 1000 + 2
+    for bad in (-1, MAX_SEED + 1):
+        with pytest.raises(ValueError, match="seed must be"):
+            common.train_env_seed(bad, 0)
+    cfg = parse_cfg(["--seed", "7", "--n-envs", "3"])
+    assert cfg["seeds"]["train_envs"] == [1_007_000, 1_007_001, 1_007_002]
+    assert cfg["seeds"]["eval_env"] == 10_007_000
+
+
+def test_config_only_applies_overrides(capsys):
+    rc = train.main(["--algo", "sac", "--action-mode", "gains", "--timesteps", "1234", "--n-envs", "2",
+                     "--hyperparams", "batch_size=32", "policy_kwargs={net_arch: [32]}",
+                     "--env-kwargs", '{"episode_duration": 0.5, "control_period": 0.02}', "--config-only"])
+    assert rc == 0
+    cfg = yaml.safe_load(capsys.readouterr().out)
+    assert (cfg["algo"], cfg["env_id"], cfg["action_mode"], cfg["n_timesteps"], cfg["n_envs"]) == \
+        ("sac", STAND, "gains", 1234, 2)
+    hp = cfg["hyperparams"]
+    assert hp["batch_size"] == 32
+    assert hp["policy_kwargs"] == {"net_arch": [32], "activation_fn": "relu", "log_std_init": -2.0}  # merged
+    assert cfg["env_kwargs"] == {"episode_duration": 0.5, "control_period": 0.02}
+    assert cfg["versions"]["stable_baselines3"] and cfg["versions"]["torch"]
+    assert "--timesteps 1234" in cfg["command"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--env-kwargs", "{nope"], "not valid JSON"),
+    (["--env-kwargs", '{"action_mode": "gains"}'], "--action-mode"),
+    (["--hyperparams", "n_steps"], "KEY=VALUE"),
+    (["--seed", "9000"], "seed must be"),
+    (["--env", "balance_env/Nope-v0"], "no ppo hyperparameters"),
+    (["--config", "/nonexistent/config.yml"], "config file not found: /nonexistent/config.yml"),
+])
+def test_cli_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        train.main([*argv, "--config-only"])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------- zero-initialised start
+@pytest.mark.parametrize("algo", ALGO_NAMES)
+@pytest.mark.parametrize("mode", METHOD_MODES)
+def test_fresh_policy_is_the_pure_method(algo, mode, tmp_path):
+    cfg = parse_cfg(["--algo", algo, "--action-mode", mode, "--n-envs", "1", "--env-kwargs", json.dumps(SHORT)])
+    s = train.prepare(cfg, tmp_path / "run")
+    try:
+        model = s.model
+        obs = np.random.default_rng(0).normal(0.0, 3.0, (16, *model.observation_space.shape)).astype(np.float32)
+        action, _ = model.predict(obs, deterministic=True)
+        assert action.shape == (16, *model.action_space.shape)
+        assert np.all(action == 0.0)  # exactly: the balancer unchanged
+        noisy, _ = model.predict(obs, deterministic=False)
+        assert 0 < np.abs(noisy).max() < 1.0 and 0.05 < noisy.std() < 0.3  # std ~ exp(-2) = 0.135
+        if algo == "ppo":
+            layer = model.policy.action_net
+            assert torch.all(model.policy.log_std == -2.0)
+        else:
+            layer = model.actor.mu
+            assert torch.all(model.actor.log_std.weight == 0) and torch.all(model.actor.log_std.bias == -2.0)
+            assert model.random_warmup is False
+        assert torch.all(layer.weight == 0) and torch.all(layer.bias == 0)
+    finally:
+        s.close()
+
+
+def _episode(env, act, seed):
+    obs, info = env.reset(seed=seed)
+    obs_seq, com_seq, pushes = [obs], [info["com"]], None
+    done = False
+    while not done:
+        obs, r, term, trunc, info = env.step(act(obs))
+        obs_seq.append(obs)
+        com_seq.append(info["com"])
+        done = term or trunc
+        pushes = info["pushes"]
+    return np.array(obs_seq), np.array(com_seq), pushes
+
+
+@pytest.mark.parametrize("algo, mode", [("ppo", "residual"), ("ppo", "gains_weights"), ("sac", "gains"),
+                                        ("sac", "weights")])
+def test_zero_policy_episode_is_bitwise_the_zero_action_episode(algo, mode, tmp_path):
+    env_kwargs = {"episode_duration": 0.4, "pushes": {"magnitude": (0.5, 0.8), "interval": (0.05, 0.15)}}
+    cfg = parse_cfg(["--algo", algo, "--action-mode", mode, "--n-envs", "1", "--env-kwargs", json.dumps(env_kwargs)])
+    out = tmp_path / "run"
+    s = train.prepare(cfg, out)
+    try:
+        common.save_model_atomic(s.model, out / "final_model.zip")
+        common.save_vecnormalize_atomic(s.model.get_vec_normalize_env(), out / "vecnormalize.pkl")
+        common.atomic_write_text(out / "config.yml", common.dump_yaml(cfg))
+        # the SB3 path (VecNormalize + model.predict), as EvalCallback runs it
+        venv = s.model.get_vec_normalize_env()
+        venv.training = False
+        venv.seed(4242)
+        obs = venv.reset()
+        vec_com = [venv.venv.reset_infos[0]["com"]]
+        while True:
+            a, _ = s.model.predict(obs, deterministic=True)
+            assert np.all(a == 0)
+            obs, _, dones, infos = venv.step(a)
+            vec_com.append(infos[0]["com"])
+            if dones[0]:
+                break
+    finally:
+        s.close()
+    agent = load_agent(f"{algo}:{out / 'final_model.zip'}")
+    env_a, env_b = agent.make_env(), agent.make_env()
+    obs_a, com_a, pushes_a = _episode(env_a, agent.predict, seed=4242)
+    obs_b, com_b, pushes_b = _episode(env_b, lambda o: np.zeros(env_b.action_space.shape), seed=4242)
+    assert len(pushes_a) >= 1 and pushes_a == pushes_b  # the episode includes pushes
+    assert obs_a.shape == obs_b.shape and np.array_equal(obs_a, obs_b)
+    assert np.array_equal(com_a, com_b)
+    assert np.array_equal(np.array(vec_com), com_b)
+
+
+# ---------------------------------------------------------------------------------- train, reload, TensorBoard
+@pytest.mark.parametrize("algo", ALGO_NAMES)
+@pytest.mark.parametrize("mode", MODES)
+def test_train_save_reload_in_fresh_process(algo, mode, tmp_path):
+    out = tmp_path / "run"
+    run_train(tiny_args(algo, mode, out))
+    steps = 1024 if algo == "ppo" else 500
+    for name in ("config.yml", "result.yml", "final_model.zip", "vecnormalize.pkl", "best_model.zip",
+                 "best_model_vecnormalize.pkl", "evaluations.npz", "progress.csv"):
+        assert (out / name).is_file(), name
+    ck = steps // 2
+    assert (out / "checkpoints" / f"rl_model_{ck}_steps.zip").is_file()
+    assert (out / "checkpoints" / f"rl_model_vecnormalize_{ck}_steps.pkl").is_file()
+    cfg = yaml.safe_load((out / "config.yml").read_text())
+    assert (cfg["algo"], cfg["env_id"], cfg["action_mode"], cfg["seed"], cfg["n_timesteps"]) == \
+        (algo, STAND, mode, 0, steps)
+    assert cfg["env_kwargs"] == SHORT and cfg["seeds"]["train_envs"] == [TRAIN_SEED_BASE]
+    result = yaml.safe_load((out / "result.yml").read_text())
+    assert result["status"] == "completed" and result["num_timesteps"] >= steps
+
+    res = eval_fresh_process(f"{algo}:{out / 'final_model.zip'}")
+    assert (res["env_id"], res["action_mode"]) == (STAND, mode)
+    assert len(res["episodes"]) == 2
+    for ep in res["episodes"]:
+        assert ep["length"] == 50 or ep["fallen"]
+        assert ep["is_success"] is (not ep["fallen"])
+    with open(out / "vecnormalize.pkl", "rb") as f:
+        assert np.array_equal(pickle.load(f).obs_rms.mean, res["obs_mean"])
+
+    tb = scalars(out / "tensorboard")
+    evals = [step for step, _ in tb["eval/fall_rate"]]
+    assert evals == [ck, 2 * ck]
+    assert all(0.0 <= v <= 1.0 for _, v in tb["eval/fall_rate"])
+    for tag in ("rollout/com_error_mean", "actions/mean", "actions/std", "actions/abs_max", "eval/mean_reward",
+                "eval/success_rate", "eval/com_error_mean"):
+        assert tag in tb, tag
+    sr = dict(tb["eval/success_rate"])
+    assert all(abs(v + sr[s] - 1.0) < 1e-6 for s, v in tb["eval/fall_rate"])
+    assert all(0.0 <= v <= 1.0 for _, v in tb["actions/abs_max"])
+
+
+# ---------------------------------------------------------------------------------- resume, Ctrl-C, rerun
+@pytest.mark.parametrize("algo", ALGO_NAMES)
+def test_resume_continues_counter_optimiser_and_normalisation(algo, tmp_path):
+    out = tmp_path / "run"
+    run_train(tiny_args(algo, "residual", out))
+    first = 1024 if algo == "ppo" else 500
+    ck = first // 2
+    ckpt = out / "checkpoints" / f"rl_model_{ck}_steps.zip"
+    argv = ["--resume", str(ckpt), "--timesteps", str(first + ck)]
+    cfg, run_dir = train.config_resume(train.build_parser().parse_args(argv), argv)
+    assert run_dir == out and cfg["resumed"][-1]["at_timesteps"] == ck
+    assert cfg["seeds"]["train_envs"] == [TRAIN_SEED_BASE + 1]  # fresh env rank, same seed block
+    s = train.prepare(cfg, tmp_path / "scratch", resume=ckpt)
+    try:
+        assert s.model.num_timesteps == ck == s.start_timesteps
+        with open(out / "checkpoints" / f"rl_model_vecnormalize_{ck}_steps.pkl", "rb") as f:
+            saved = pickle.load(f)
+        vn = s.model.get_vec_normalize_env()
+        assert np.array_equal(vn.obs_rms.mean, saved.obs_rms.mean) and np.array_equal(vn.obs_rms.var, saved.obs_rms.var)
+        assert vn.obs_rms.count == saved.obs_rms.count and vn.training
+        with zipfile.ZipFile(ckpt) as z:
+            opt_saved = torch.load(io.BytesIO(z.read("policy.optimizer.pth" if algo == "ppo" else
+                                                     "actor.optimizer.pth")))
+        opt = (s.model.policy.optimizer if algo == "ppo" else s.model.actor.optimizer).state_dict()
+        assert opt_saved["state"] and opt["state"].keys() == opt_saved["state"].keys()
+        for k, st in opt_saved["state"].items():
+            assert torch.equal(st["exp_avg"], opt["state"][k]["exp_avg"]) and st["step"] == opt["state"][k]["step"]
+        if algo == "sac":
+            assert s.model.learning_starts == ck + 100 and any("refilling" in n for n in s.notes)
+    finally:
+        s.close()
+
+    run_train(argv)
+    result = yaml.safe_load((out / "result.yml").read_text())
+    assert result["start_timesteps"] == ck and result["num_timesteps"] >= first + ck > ck
+    with zipfile.ZipFile(out / "final_model.zip") as z:
+        assert json.loads(z.read("data"))["num_timesteps"] == result["num_timesteps"]
+    cfg = yaml.safe_load((out / "config.yml").read_text())
+    assert cfg["resumed"][-1]["at_timesteps"] == ck and cfg["n_timesteps"] == first + ck
+    assert (out / "checkpoints" / f"rl_model_{first + ck}_steps.zip").is_file()
+    steps = [st for st, _ in scalars(out / "tensorboard")["eval/fall_rate"]]
+    assert max(steps) == first + ck  # the resumed segment logs on the continued step axis
+
+    # a resume that has nothing left to do is refused and leaves the run as it was
+    before = (out / "config.yml").read_text()
+    with pytest.raises(SystemExit):
+        train.main(["--resume", str(out / "final_model.zip"), "--timesteps", str(first)])
+    assert (out / "config.yml").read_text() == before
+
+
+def test_ctrl_c_saves_model_and_normalisation(tmp_path):
+    out = tmp_path / "run"
+    args = tiny_args("ppo", "residual", out)
+    args[args.index("--timesteps") + 1] = "1000000"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--verbose", "0", "--no-progress", *args],
+                            cwd=ROOT, env=SUB_ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (out / "config.yml").is_file():
+            assert proc.poll() is None and time.time() < deadline, proc.communicate()
+            time.sleep(0.1)
+        time.sleep(1.5)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stdout + stderr
+    result = yaml.safe_load((out / "result.yml").read_text())
+    assert result["status"] == "interrupted" and 0 <= result["num_timesteps"] < 1_000_000
+    assert result["saved"] == ["final_model.zip", "vecnormalize.pkl"]
+    agent = load_agent(f"ppo:{out / 'final_model.zip'}")
+    assert agent.model.num_timesteps == result["num_timesteps"] and agent.vecnormalize is not None
+    assert not list(out.glob(".*.tmp"))  # atomic saves leave no temp files
+
+
+def test_rerun_from_saved_config_is_identical(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_train(["--algo", "ppo", "--action-mode", "gains", "--n-envs", "2", "--timesteps", "256",
+               "--env-kwargs", '{"episode_duration": 0.3}', "--hyperparams", "n_steps=64", "batch_size=64",
+               "n_epochs=2", "--eval-freq", "0", "--checkpoint-freq", "0", "--out", str(a)])
+    run_train(["--config", str(a / "config.yml"), "--out", str(b)])
+    ca, cb = (yaml.safe_load((d / "config.yml").read_text()) for d in (a, b))
+    for key in ("algo", "env_id", "action_mode", "seed", "n_timesteps", "n_envs", "env_kwargs", "hyperparams",
+                "training", "seeds"):
+        assert ca[key] == cb[key], key
+    assert cb["source"]["config"] == str((a / "config.yml").resolve())
+    with zipfile.ZipFile(a / "final_model.zip") as za, zipfile.ZipFile(b / "final_model.zip") as zb:
+        pa, pb = (torch.load(io.BytesIO(z.read("policy.pth"))) for z in (za, zb))
+    assert pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
+    with open(a / "vecnormalize.pkl", "rb") as fa, open(b / "vecnormalize.pkl", "rb") as fb:
+        assert np.array_equal(pickle.load(fa).obs_rms.mean, pickle.load(fb).obs_rms.mean)
+
+
+# ---------------------------------------------------------------------------------- loader errors
+@pytest.fixture(scope="module")
+def saved_ppo(tmp_path_factory):
+    """A fresh (untrained) PPO saved as a run folder, built in-process (no training)."""
+    out = tmp_path_factory.mktemp("saved") / "run"
+    cfg = parse_cfg(["--n-envs", "1", "--env-kwargs", json.dumps(SHORT)])
+    s = train.prepare(cfg, out)
+    try:
+        common.save_model_atomic(s.model, out / "final_model.zip")
+        common.save_vecnormalize_atomic(s.model.get_vec_normalize_env(), out / "vecnormalize.pkl")
+        common.atomic_write_text(out / "config.yml", common.dump_yaml(cfg))
+    finally:
+        s.close()
+    return out
+
+
+def test_load_agent_finds_normalisation_and_config(saved_ppo, tmp_path):
+    agent = load_agent(f"ppo:{saved_ppo / 'final_model'}")  # .zip may be left out
+    assert (agent.env_id, agent.action_mode, agent.env_kwargs) == (STAND, "residual", SHORT)
+    assert agent.vecnormalize is not None and agent.vecnormalize.training is False
+    obs = np.ones(agent.observation_space.shape, np.float32)
+    assert agent.predict(obs).shape == agent.action_space.shape
+    # <model>_vecnormalize.pkl is preferred over vecnormalize.pkl; SB3's checkpoint names are found
+    d = tmp_path / "ck"
+    d.mkdir()
+    for name in ("best_model.zip", "rl_model_64_steps.zip"):
+        (d / name).write_bytes(b"")
+    (d / "vecnormalize.pkl").write_bytes(b"")
+    (d / "best_model_vecnormalize.pkl").write_bytes(b"")
+    (d / "rl_model_vecnormalize_64_steps.pkl").write_bytes(b"")
+    assert common.find_companion(d / "best_model.zip")[0] == d / "best_model_vecnormalize.pkl"
+    assert common.find_companion(d / "rl_model_64_steps.zip")[0] == d / "rl_model_vecnormalize_64_steps.pkl"
+
+
+def test_load_agent_errors(saved_ppo, tmp_path):
+    with pytest.raises(ValueError, match=r"unknown algorithm prefix 'td3'.*ppo, sac"):
+        load_agent(f"td3:{saved_ppo / 'final_model.zip'}")
+    with pytest.raises(ValueError, match="ppo, sac"):
+        load_agent(str(saved_ppo / "final_model.zip"))
+    missing = tmp_path / "nothing" / "model.zip"
+    with pytest.raises(FileNotFoundError, match=f"model file not found: {missing}"):
+        load_agent(f"ppo:{missing}")
+    corrupt = tmp_path / "corrupt.zip"
+    corrupt.write_bytes(b"this is not a zip file")
+    with pytest.raises(ValueError, match=f"{corrupt} is not a valid SB3 PPO model"):
+        load_agent(f"ppo:{corrupt}")
+    with pytest.raises(ValueError, match="trained with ppo"):
+        load_agent(f"sac:{saved_ppo / 'final_model.zip'}")
+    # the run normalised observations: missing statistics are an error, not a silent fallback
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("final_model.zip", "config.yml"):
+        (run / name).write_bytes((saved_ppo / name).read_bytes())
+    with pytest.raises(FileNotFoundError, match="no VecNormalize statistics.*vecnormalize.pkl"):
+        load_agent(f"ppo:{run / 'final_model.zip'}")
+    (run / "vecnormalize.pkl").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match=f"{run / 'vecnormalize.pkl'} is not a valid VecNormalize"):
+        load_agent(f"ppo:{run / 'final_model.zip'}")
+
+
+def test_resume_errors(saved_ppo, tmp_path, capsys):
+    def err(argv):
+        with pytest.raises(SystemExit) as exc:
+            train.main(argv)
+        assert exc.value.code == 2
+        return capsys.readouterr().err
+
+    missing = saved_ppo / "checkpoints" / "rl_model_99_steps.zip"
+    assert f"checkpoint not found: {missing}" in err(["--resume", str(missing)])
+    corrupt = tmp_path / "run" / "checkpoints" / "rl_model_64_steps.zip"
+    corrupt.parent.mkdir(parents=True)
+    (tmp_path / "run" / "config.yml").write_bytes((saved_ppo / "config.yml").read_bytes())
+    corrupt.write_bytes(b"PK\x03\x04 truncated")
+    assert f"{corrupt} is not a valid SB3 PPO model" in err(["--resume", str(corrupt)])
+    orphan = tmp_path / "orphan.zip"
+    orphan.write_bytes((saved_ppo / "final_model.zip").read_bytes())
+    assert "no config.yml" in err(["--resume", str(orphan)])
+    ok = str(saved_ppo / "final_model.zip")
+    assert "--seed cannot be combined with --resume" in err(["--resume", ok, "--seed", "3"])
+    assert "conflicts with the run" in err(["--resume", ok, "--algo", "sac"])
+    before = (saved_ppo / "config.yml").read_text()
+    with zipfile.ZipFile(saved_ppo / "final_model.zip") as z:
+        assert json.loads(z.read("data"))["num_timesteps"] == 0
+    assert (saved_ppo / "config.yml").read_text() == before  # failed resumes leave the run untouched
