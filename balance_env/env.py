@@ -350,8 +350,6 @@ class BalanceEnv(gym.Env):
         terminated = bool(fell)
         truncated = (not terminated) and self._steps >= self.episode_steps
         info = self._info(meas, unstable)
-        if terminated or truncated:
-            info["is_success"] = not fell
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, truncated, info
@@ -478,6 +476,7 @@ class BalanceEnv(gym.Env):
         info: dict[str, Any] = {
             "time": self.sim.time,
             "fallen": bool(self._fallen),
+            "is_success": not self._fallen,  # so far; at the episode's end: "did not fall"
             "sim_unstable": bool(unstable),
             "pushes": [p.as_dict() for p in self._push_log],
         }

@@ -283,3 +283,34 @@ def test_other_robot(spec2):
     for _ in range(100):
         _, _, term, _, _ = env.step(np.zeros(6))
         assert not term
+
+
+WALK = "balance_env:balance_env/HOAP1Walk-v0"
+
+
+@pytest.mark.parametrize("mode", ACTION_MODES)
+def test_walk_checkers_pass_without_warnings(mode):
+    env = gym.make(WALK, action_mode=mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+    assert [str(w.message) for w in caught] == []
+
+
+@pytest.mark.parametrize("mode", ["residual", "joint_residual"])
+def test_walks_every_step_without_pushes(mode):
+    env = gym.make(WALK, pushes=None, action_mode=mode)
+    env.reset(seed=0)
+    pattern = env.unwrapped.pattern
+    steps = 0
+    while True:
+        _, _, term, trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        steps += 1
+        if term or trunc:
+            break
+    assert trunc and not term and info["is_success"]
+    assert env.unwrapped.sim.time >= pattern.duration  # the whole pattern was played
+    feet_x = env.unwrapped.sim.measure().sole_pos[:, 0].mean()
+    planned = pattern.foot_pos[-1, :, 0].mean() - pattern.foot_pos[0, :, 0].mean()
+    assert feet_x - pattern.foot_pos[0, :, 0].mean() > 0.8 * planned

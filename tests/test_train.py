@@ -11,6 +11,7 @@ import io
 import json
 import os
 import pickle
+import shutil
 import signal
 import subprocess
 import sys
@@ -57,6 +58,23 @@ def run_train(args: list[str], timeout: float = 240) -> subprocess.CompletedProc
 def tiny_args(algo: str, mode: str, out: Path, n_envs: int = 1, extra=()) -> list[str]:
     return ["--algo", algo, "--action-mode", mode, "--n-envs", str(n_envs), "--env-kwargs", json.dumps(SHORT),
             "--eval-episodes", "2", "--out", str(out), *TINY[algo], *extra]
+
+
+_RUNS: dict[tuple[str, str], Path] = {}
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """``tiny_run(algo, mode)``: the folder of a tiny training run, trained once per test
+    process and shared (read-only: copy it before resuming into it)."""
+    def get(algo: str, mode: str) -> Path:
+        if (algo, mode) not in _RUNS:
+            out = tmp_path_factory.mktemp(f"{algo}_{mode}") / "run"
+            run_train(tiny_args(algo, mode, out))
+            _RUNS[algo, mode] = out
+        return _RUNS[algo, mode]
+
+    return get
 
 
 EVAL_SNIPPET = """
@@ -231,9 +249,8 @@ def test_zero_policy_episode_is_bitwise_the_zero_action_episode(algo, mode, tmp_
 # ---------------------------------------------------------------------------------- train, reload, TensorBoard
 @pytest.mark.parametrize("algo", ALGO_NAMES)
 @pytest.mark.parametrize("mode", MODES)
-def test_train_save_reload_in_fresh_process(algo, mode, tmp_path):
-    out = tmp_path / "run"
-    run_train(tiny_args(algo, mode, out))
+def test_train_save_reload_in_fresh_process(algo, mode, tiny_run):
+    out = tiny_run(algo, mode)
     steps = 1024 if algo == "ppo" else 500
     for name in ("config.yml", "result.yml", "final_model.zip", "vecnormalize.pkl", "best_model.zip",
                  "best_model_vecnormalize.pkl", "evaluations.npz", "progress.csv"):
@@ -271,9 +288,9 @@ def test_train_save_reload_in_fresh_process(algo, mode, tmp_path):
 
 # ---------------------------------------------------------------------------------- resume, Ctrl-C, rerun
 @pytest.mark.parametrize("algo", ALGO_NAMES)
-def test_resume_continues_counter_optimiser_and_normalisation(algo, tmp_path):
+def test_resume_continues_counter_optimiser_and_normalisation(algo, tiny_run, tmp_path):
     out = tmp_path / "run"
-    run_train(tiny_args(algo, "residual", out))
+    shutil.copytree(tiny_run(algo, "residual"), out)
     first = 1024 if algo == "ppo" else 500
     ck = first // 2
     ckpt = out / "checkpoints" / f"rl_model_{ck}_steps.zip"
