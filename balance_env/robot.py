@@ -20,6 +20,7 @@ import copy
 import dataclasses
 import functools
 from collections.abc import Mapping, Sequence
+from typing import NamedTuple
 from pathlib import Path
 
 import mujoco
@@ -313,6 +314,15 @@ class RobotSpec:
 
     # ------------------------------------------------------------------ use
     @functools.cached_property
+    def index_cache(self) -> "_Index":
+        """Index expressions for reading this robot's state out of ``MjData`` fast."""
+        m = self.template
+        fj = m.body_jntadr[self.trunk_body_id]
+        qa, da = int(m.jnt_qposadr[fj]), int(m.jnt_dofadr[fj])
+        return _Index(_as_index(self.qpos_adr), _as_index(self.dof_adr), np.array(self.sole_site_ids),
+                      slice(qa + 3, qa + 7), slice(da + 3, da + 6))
+
+    @functools.cached_property
     def fsr_all(self) -> tuple[np.ndarray, np.ndarray, int]:
         """(sensordata addresses, site ids, number on the right sole) of all sole sensors."""
         return (np.concatenate(self.fsr_adr).astype(int), np.concatenate(self.fsr_site_ids).astype(int),
@@ -351,6 +361,20 @@ class RobotSpec:
         if group == "arms":
             return np.array([k for k in range(n) if k not in legs], dtype=int)
         raise RobotSpecError(f"unknown joint group {group!r}; groups are whole_body, legs, ankles, arms")
+
+
+class _Index(NamedTuple):
+    qpos: object
+    dof: object
+    soles: np.ndarray
+    quat: slice
+    angvel: slice
+
+
+def _as_index(adr: np.ndarray):
+    """A fancy index that copies (numpy arrays of addresses are kept as arrays: a basic
+    slice would return a view)."""
+    return np.asarray(adr, dtype=int)
 
 
 def _freeze(spec: RobotSpec) -> None:

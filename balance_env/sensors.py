@@ -72,18 +72,17 @@ def measure(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData) -> Meas
     root = spec.root_body_id
     mujoco.mj_subtreeVel(model, data)
     zmp, total = measured_zmp(spec, model, data)
-    fadr = model.jnt_dofadr[model.body_jntadr[spec.trunk_body_id]]
-    qadr = model.jnt_qposadr[model.body_jntadr[spec.trunk_body_id]]
+    ix = spec.index_cache
     return Measurement(
         t=float(data.time),
-        theta=data.qpos[spec.qpos_adr].copy(),
-        dtheta=data.qvel[spec.dof_adr].copy(),
+        theta=data.qpos[ix.qpos],  # fancy indexing or slicing + copy: always a copy
+        dtheta=data.qvel[ix.dof],
         com=data.subtree_com[root].copy(),
         com_vel=data.subtree_linvel[root].copy(),
         zmp=zmp,
         sole_force=total,
-        sole_pos=data.site_xpos[list(spec.sole_site_ids)].copy(),
-        sole_rot=data.site_xmat[list(spec.sole_site_ids)].reshape(2, 3, 3).copy(),
-        trunk_quat=data.qpos[qadr + 3: qadr + 7].copy(),
-        trunk_angvel=data.qvel[fadr + 3: fadr + 6].copy(),
+        sole_pos=data.site_xpos[ix.soles],
+        sole_rot=data.site_xmat[ix.soles].reshape(2, 3, 3),
+        trunk_quat=data.qpos[ix.quat].copy(),
+        trunk_angvel=data.qvel[ix.angvel].copy(),
     )
