@@ -185,7 +185,7 @@ def _apply_common_overrides(cfg: dict, args) -> None:
     for key in ("eval_freq", "eval_episodes", "checkpoint_freq", "device", "torch_threads", "tensorboard_log"):
         v = getattr(args, key)
         if v is not None:
-            tr[key] = v
+            tr[key] = str(Path(v).resolve()) if key == "tensorboard_log" else v
 
 
 def _seeds(cfg: dict) -> dict:
@@ -260,7 +260,21 @@ def _cli_hp(args) -> dict:
         raise ConfigError(str(exc)) from exc
 
 
+def _effective(cfg: dict) -> dict:
+    """Every constructor argument of the algorithm as this SB3 version will use it (the YAML's values
+    over SB3's defaults); informational: reruns read ``hyperparams``."""
+    import inspect
+
+    cls = common.get_algo_class(cfg["algo"])
+    skip = {"self", "policy", "env", "verbose", "device", "seed", "tensorboard_log", "_init_setup_model", "kwargs"}
+    eff = {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items()
+           if k not in skip and p.default is not inspect.Parameter.empty}
+    given = {k: v for k, v in cfg["hyperparams"].items() if k not in common.RUN_KEYS and k != "policy"}
+    return common.to_plain({**eff, **given})
+
+
 def _finish(cfg: dict, argv) -> dict:
+    cfg["effective_hyperparams"] = _effective(cfg)
     cfg["env_spec"] = _env_spec(cfg["env_id"])
     cfg["versions"] = _versions()
     cfg["command"] = _command(argv)

@@ -76,10 +76,11 @@ def limit_threads(n: int = 1) -> list[str]:
 
     The balancer does many tiny linear-algebra calls per 1 ms tick; with OpenBLAS's
     default thread pool on a loaded machine an env step is up to ~60x slower
-    (measured: 6 vs 400 steps/s).  Returns the libraries that were limited.
+    (measured: 6 vs 400 steps/s).  Environment variables already set are kept.
+    Returns the libraries that were limited.
     """
     for v in _THREAD_VARS:
-        os.environ[v] = str(n)
+        os.environ.setdefault(v, str(n))
     done = []
     try:
         with open("/proc/self/maps") as f:

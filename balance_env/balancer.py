@@ -99,11 +99,13 @@ class Balancer:
     motion, and the paper's law (which sees the COG run away and moves it further to
     keep the ZMP where the pattern wants it) turns the ankles and speeds up the fall.
     While the measured ZMP is within ``guard_margin`` of the support polygon's edge,
-    the guard therefore stops modifying the motion: phase 1's carried displacement is
-    zeroed and its COG target is the referential COG itself, so ʳᵉᶠθ holds still (the
-    robot acts as a stiff statue, the strongest posture on a tipping sole).  When the
-    ZMP is back inside by ``guard_release`` of the sole length the guard releases and
-    the ordinary law resumes from rest.
+    the guard therefore stops modifying the motion: the modification ``ʳᵉᶠθ − ᶜᵐᵈθ``
+    is frozen and only the pattern's own increment is replayed on top of it (standing,
+    the robot holds still as a stiff statue, the strongest posture on a tipping sole;
+    walking, it keeps walking open loop), and phase 1 carries the pattern's COG motion.
+    When the ZMP is back inside by ``guard_release`` of the sole's smaller half-extent
+    the guard releases and the ordinary law resumes.  The residual action is ignored
+    while guarded.
     """
 
     def __init__(self, spec: RobotSpec, config: BalancerConfig | None = None, *, model=None, dt: float = 0.001):
@@ -179,22 +181,28 @@ class Balancer:
             com = now.feet.pos[k] + now.feet.rot[k] @ (meas.sole_rot[k].T @ (com - meas.sole_pos[k]))
         if cfg.contact_guard:
             self._update_guard(meas, polygon)
-        if self.guarded:
-            # hold: no carried motion, target = where the COG is (no PD pull)
-            self.phase1.reset(com, com)
-            com_cmd = com
+            if self.guarded:
+                return self._guarded_step(com, now, nxt)
         p1 = self.phase1.step(com, com_cmd, now.zmp, now.fz, polygon)
         dx = p1.dx
-        if self.guarded:
-            dx = np.zeros(3)
-            self.phase1.dx = dx
         if dx_residual is not None:
             dx = dx + dx_residual
         support = nxt.support_foot
-        theta_cmd = nxt.theta if not self.guarded else self.theta_ref
-        p2 = self.phase2.solve(self.theta_ref, theta_cmd, dx, support, nxt.feet)
+        p2 = self.phase2.solve(self.theta_ref, nxt.theta, dx, support, nxt.feet)
         self.theta_ref = p2.theta_ref
         rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
+        return self.theta_ref, rec
+
+    def _guarded_step(self, com, now: PatternSample, nxt: PatternSample) -> tuple[np.ndarray, BalancerRecord]:
+        """While a sole tips: keep the current modification of the motion frozen and
+        replay the pattern's own increment on top of it; phase 1 carries the pattern's
+        COG motion so that it resumes smoothly when the guard releases."""
+        dx = np.asarray(nxt.com) - np.asarray(now.com)
+        self.phase1.reset(com, now.com, dx=dx)
+        lo, hi = self.phase2.lo, self.phase2.hi
+        self.theta_ref = np.minimum(np.maximum(self.theta_ref + (nxt.theta - now.theta), lo), hi)
+        rec = BalancerRecord(dx, np.asarray(com), np.asarray(now.zmp), float(now.fz), 0.0,
+                             np.zeros(0, dtype=int), nxt.support_foot, True)
         return self.theta_ref, rec
 
     def _update_guard(self, meas: Measurement, polygon: ConvexPolygon) -> None:

@@ -338,7 +338,7 @@ def test_resume_continues_counter_optimiser_and_normalisation(algo, tiny_run, tm
 
 def test_ctrl_c_saves_model_and_normalisation(tmp_path):
     out = tmp_path / "run"
-    args = tiny_args("ppo", "residual", out)
+    args = tiny_args("ppo", "residual", out, extra=["--tensorboard-log", str(tmp_path / "tb")])
     args[args.index("--timesteps") + 1] = "1000000"
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--verbose", "0", "--no-progress", *args],
                             cwd=ROOT, env=SUB_ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -360,6 +360,8 @@ def test_ctrl_c_saves_model_and_normalisation(tmp_path):
     agent = load_agent(f"ppo:{out / 'final_model.zip'}")
     assert agent.model.num_timesteps == result["num_timesteps"] and agent.vecnormalize is not None
     assert not list(out.glob(".*.tmp"))  # atomic saves leave no temp files
+    assert list((tmp_path / "tb" / "run").glob("events.out.tfevents.*"))  # --tensorboard-log DIR/<run name>
+    assert not (out / "tensorboard").exists()
 
 
 def test_rerun_from_saved_config_is_identical(tmp_path):
