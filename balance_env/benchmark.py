@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 STAND_LEVELS = (0.5, 0.75, 1.0, 1.25, 1.5)
-WALK_LEVELS = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
+WALK_LEVELS = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
 SUITES = ("stand-levels", "stand-random", "walk-levels", "walk-random", "walk-mismatch", "envelope")
 _SUITE_IDS = {name: k for k, name in enumerate(SUITES)}
 CHECK_PERIOD = 10  # ticks between fall checks / metric samples (the env's default control period)
@@ -272,6 +272,10 @@ def _run_env(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict]) -> di
         agent = load_agent(name)
         env_kwargs = dict(agent.env_kwargs)
         env_kwargs["action_mode"] = agent.action_mode
+        period = env_kwargs.get("control_period", CHECK_PERIOD * 0.001)
+        if abs(period - CHECK_PERIOD * 0.001) > 1e-12:
+            raise ValueError(f"agent {name!r} was trained with control_period {period} s; the benchmark runs "
+                             f"agents at {CHECK_PERIOD * 0.001} s")
     env_kwargs.update(pattern=sc.pattern, pushes=None, control_period=CHECK_PERIOD * 0.001,
                       episode_duration=sc.duration, world=None)
     env = BalanceEnv(robot=spec, **env_kwargs)

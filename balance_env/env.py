@@ -65,7 +65,7 @@ REWARD_TERMS = {"alive": 1.0, "com": 0.5, "pattern": 0.25, "zmp_margin": 0.25, "
 OBSERVATION_SCALES = {
     "com_error": 0.05, "com_vel": 0.5, "zmp": 0.05, "zmp_ref": 0.05, "trunk_quat": 1.0,
     "trunk_angvel": 5.0, "joint_error": 0.5, "joint_vel": 10.0, "sole_forces": 1.0, "support": 1.0,
-    "progress": 1.0,
+    "progress": 1.0,  # time through the pattern, 0..1 (0 for a held single-sample pattern)
 }
 OBS_CLIP = 10.0
 
@@ -342,7 +342,6 @@ class BalanceEnv(gym.Env):
             fell = fallen(spec, sim.model, sim.data, self._nominal_trunk_z)
         except SimulationUnstable:
             unstable, fell = True, True
-            meas = meas if meas is not None else None
         self._steps += 1
         self._fallen = fell
         obs = self._observation(meas) if not unstable else np.zeros(self.observation_space.shape, np.float32)
@@ -447,7 +446,7 @@ class BalanceEnv(gym.Env):
         sup = np.zeros(3)
         sup[SUPPORT_PHASES.index(sample.support)] = 1.0
         o[s["support"]] = sup
-        o[s["progress"]] = min(self._steps / max(self.episode_steps, 1), 1.0)
+        o[s["progress"]] = min(self.sim.tick / len(self.pattern), 1.0) if len(self.pattern) > 1 else 0.0
         np.nan_to_num(o, copy=False, nan=0.0, posinf=OBS_CLIP, neginf=-OBS_CLIP)
         return np.clip(o, -OBS_CLIP, OBS_CLIP).astype(np.float32)
 
