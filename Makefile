@@ -13,10 +13,11 @@ $(PY):
 	python3 -m venv $(VENV)
 
 # The CPU build of torch lies on disk; install it first so pip never pulls a CUDA build.
+# The ray extra is installed too, so that the tests exercise evaluate.py --backend ray.
 $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[dev]"
+	$(PY) -m pip install -q -e ".[dev,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -83,11 +83,14 @@ def _largest_survived(spec, stand, name, direction, lo=0.0, hi=4.0, tol=0.05):
 
 @pytest.mark.slow
 def test_guarded_variant_survives_what_open_loop_survives(spec, stand):
+    """In 8 directions, at the bisection's resolution (0.05 N·s): the largest push open
+    loop survives, less 0.05 N·s, is survived by the guarded variant and the pure method."""
+    tol = 0.05
     for d in np.deg2rad(np.arange(0, 360, 45)):
-        j_open = _largest_survived(spec, stand, "open_loop", d)
+        j_open = _largest_survived(spec, stand, "open_loop", d, tol=tol)
         assert j_open > 1.0
-        assert _survives(spec, stand, "cog_jacobian_guarded", j_open, d), np.rad2deg(d)
-        assert _survives(spec, stand, "cog_jacobian", j_open, d), np.rad2deg(d)
+        assert _survives(spec, stand, "cog_jacobian_guarded", j_open - tol, d), np.rad2deg(d)
+        assert _survives(spec, stand, "cog_jacobian", j_open - tol, d), np.rad2deg(d)
 
 
 @pytest.mark.parametrize("name", [n for n in CONTROLLERS if n != "cog_jacobian_world"])

@@ -162,3 +162,11 @@ def test_all_suites_generate():
         if name == "walk-mismatch":
             f = np.array(suite[0].mass_factors)
             assert np.all((f >= 0.9) & (f <= 1.1)) and max(abs(x) for x in suite[0].trunk_com_offset) <= 0.01
+
+
+def test_ray_backend_gives_the_same_summary(tmp_path):
+    pytest.importorskip("ray")
+    args = ["--suite", "stand-levels", "--episodes", "1", "--controllers", "open_loop", "--workers", "2"]
+    _evaluate(*args, "--out", str(tmp_path / "proc"))
+    _evaluate(*args, "--out", str(tmp_path / "ray"), "--backend", "ray", timeout=600)
+    assert _summary(tmp_path / "proc", "stand-levels") == _summary(tmp_path / "ray", "stand-levels")
