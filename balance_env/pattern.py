@@ -116,6 +116,7 @@ class Pattern:
                          end=self.end, joint_names=np.array(self.joint_names))
                 f.flush()
                 os.fsync(f.fileno())
+            os.chmod(tmp, 0o644)  # mkstemp makes it private
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
