@@ -204,7 +204,8 @@ def main(argv=None) -> int:
     ap.add_argument("--episodes", type=int, default=4, help="episodes per level (level suites) or in all (default 4)")
     ap.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
-    ap.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                    help="parallel worker processes (default: 2, or 1 on a single core); results do not depend on it")
     ap.add_argument("--backend", choices=("process", "ray"), default="process", help="process pool or a Ray cluster")
     ap.add_argument("--resume", action="store_true", help="continue an interrupted run: done episodes are skipped")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
