@@ -111,7 +111,8 @@ def _map(tasks, workers: int, backend: str):
         return
     import multiprocessing as mp
 
-    ctx = mp.get_context("spawn")
+    # fork where the platform has it: workers start in milliseconds instead of re-importing
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     with ctx.Pool(workers) as pool:
         yield from pool.imap(_task, tasks, chunksize=1)
 

@@ -2,7 +2,7 @@
 
 Prints both wall times, the speed-up, and whether the two summaries are identical.
 
-    python benchmarks/bench_evaluate.py [--workers 2] [--episodes 4] [--suite stand-levels]
+    python benchmarks/bench_evaluate.py [--workers 2] [--episodes 8] [--suite stand-levels]
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def _run(out: Path, workers: int, args) -> float:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--episodes", type=int, default=4)
+    ap.add_argument("--episodes", type=int, default=8)
     ap.add_argument("--suite", default="stand-levels")
     ap.add_argument("--controllers", default="open_loop,cog_jacobian")
     args = ap.parse_args(argv)

@@ -1,0 +1,11 @@
+status: completed
+error: null
+start_timesteps: 0
+num_timesteps: 120832
+target_timesteps: 120000
+wall_time_s: 668.409
+steps_per_s: 180.78
+n_envs: 1
+saved: [final_model.zip, vecnormalize.pkl]
+notes: []
+finished: '2026-12-15T00:27:38+00:00'
