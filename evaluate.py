@@ -16,7 +16,8 @@ stored with the results.  For each suite, under ``--out/<suite>/``:
   fall_rate.png / envelope.png
 
 With no arguments: the standard comparison (stand-levels and walk-levels, 4 episodes
-per level) of open_loop, cog_jacobian and every bundled agent in agents/pretrained/.
+per level) of open_loop, cog_jacobian and the bundled agents in agents/pretrained/ that
+were trained on the suite's pattern.
 
 Examples:
   python evaluate.py
@@ -67,14 +68,24 @@ def code_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def bundled_agents() -> list[str]:
-    """``algo:path`` of every agent under agents/pretrained/<name>/ (config.yml + model.zip)."""
+def bundled_agents(suite: str | None = None) -> list[str]:
+    """``algo:path`` of every agent under agents/pretrained/<name>/ (config.yml + model.zip);
+    with ``suite``, only those trained on that suite's pattern (Stand ids for the
+    stand-* suites, Walk ids for the walk-* suites; all for the envelope)."""
+    import yaml
+
     out = []
-    for cfg in sorted(PRETRAINED.glob("*/config.yml")):
-        model = cfg.parent / "model.zip"
+    for cfg_path in sorted(PRETRAINED.glob("*/config.yml")):
+        model = cfg_path.parent / "model.zip"
         if not model.is_file():
             continue
-        algo = "sac" if "sac" in cfg.read_text().split("algo:")[-1].split("\n")[0] else "ppo"
+        cfg = yaml.safe_load(cfg_path.read_text())
+        env_id = str(cfg.get("env_id", ""))
+        if suite is not None and suite != "envelope":
+            wanted = "Stand" if suite.startswith("stand") else "Walk"
+            if wanted not in env_id:
+                continue
+        algo = str(cfg.get("algo", "ppo"))
         out.append(f"{algo}:{model.relative_to(Path.cwd()) if model.is_relative_to(Path.cwd()) else model}")
     return out
 
@@ -219,7 +230,8 @@ def main(argv=None) -> int:
     for s in suites:
         if s not in SUITES:
             ap.error(f"unknown suite {s!r}; suites are: {', '.join(SUITES)}")
-    controllers = (["open_loop", "cog_jacobian", *bundled_agents()] if args.controllers is None
+    default = args.controllers is None
+    controllers = (["open_loop", "cog_jacobian", *bundled_agents()] if default
                    else [c.strip() for c in args.controllers.split(",") if c.strip()])
     try:
         for c in controllers:
@@ -232,7 +244,8 @@ def main(argv=None) -> int:
         ap.error(f"--workers must be >= 1, got {args.workers}")
     try:
         for s in suites:
-            run_suite(s, controllers, args.episodes, args.seed, args.out, args.workers, args.resume,
+            ctrls = ["open_loop", "cog_jacobian", *bundled_agents(s)] if default else controllers
+            run_suite(s, ctrls, args.episodes, args.seed, args.out, args.workers, args.resume,
                       args.backend, not args.no_plots, not args.quiet)
     except KeyboardInterrupt:
         print("\ninterrupted: the episodes written so far are kept; rerun with --resume to continue", file=sys.stderr)
