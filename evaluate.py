@@ -56,13 +56,18 @@ def atomic_write(path: Path, text: str) -> None:
             os.unlink(tmp)
 
 
+PRESENTATION_ONLY = {"plots.py", "paper.py", "render.py"}
+
+
 def code_hash() -> str:
-    """Hash of the package's sources and assets: results from other code are stale."""
+    """Hash of the package's sources and assets that decide results (not the plotting
+    and rendering modules): results from other code are stale."""
     import balance_env
 
     root = Path(balance_env.__file__).parent
     h = hashlib.sha256()
-    for p in sorted(list(root.glob("*.py")) + list(root.glob("assets/*.xml"))):
+    files = [p for p in root.glob("*.py") if p.name not in PRESENTATION_ONLY] + list(root.glob("assets/*.xml"))
+    for p in sorted(files):
         h.update(p.name.encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:16]

@@ -11,6 +11,15 @@ import numpy as np
 __all__ = ["plot_fall_rates", "plot_envelope", "save_figure"]
 
 
+def short_name(controller: str) -> str:
+    """``ppo:agents/pretrained/NAME/model.zip`` -> ``ppo:NAME``; names stay as they are."""
+    algo, sep, path = controller.partition(":")
+    if not sep:
+        return controller
+    p = Path(path)
+    return f"{algo}:{p.parent.name if p.name == 'model.zip' else p.stem}"
+
+
 def _plt():
     import matplotlib
 
@@ -40,15 +49,19 @@ def plot_fall_rates(summary: dict, path: Path) -> None:
     suite = summary.get("suite", "")
     unit = "push / J_cap" if suite.startswith("stand") else "push impulse (N·s)"
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    levels = sorted({r["level"] for e in summary["controllers"].values() for r in e.get("levels", [])
+                     if r["level"] is not None})
+    step = min(np.diff(levels)) if len(levels) > 1 else 1.0
+    n = len(summary["controllers"])
     for k, (ctrl, e) in enumerate(summary["controllers"].items()):
         rows = [r for r in e.get("levels", []) if r["level"] is not None]
         if not rows:
             continue
-        x = np.array([r["level"] for r in rows]) + 0.006 * (k - 1)
+        x = np.array([r["level"] for r in rows]) + 0.06 * step * (k - (n - 1) / 2)
         y = np.array([r["fall_rate"] for r in rows])
         lo = y - np.array([r["ci95"][0] for r in rows])
         hi = np.array([r["ci95"][1] for r in rows]) - y
-        ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=ctrl)
+        ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=short_name(ctrl))
     ax.axhline(0.5, color="0.6", lw=0.8, ls="--")
     ax.set_xlabel(unit)
     ax.set_ylabel("fall rate (95 % Wilson interval)")
@@ -74,7 +87,7 @@ def plot_envelope(summary: dict, path: Path) -> None:
             j = np.array(e[pattern]["critical_impulse"])
             order = np.argsort(d)
             d, j = np.append(d[order], d[order][0] + 2 * np.pi), np.append(j[order], j[order][0])
-            ax.plot(d, j, marker="o", ms=3, label=ctrl)
+            ax.plot(d, j, marker="o", ms=3, label=short_name(ctrl))
         ax.set_title(f"{pattern}: largest push survived (N·s)\n0° = forward, 90° = left", fontsize=10)
         ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.15, -0.18))
     save_figure(fig, path)
