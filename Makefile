@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PYTEST_ARGS ?= -q
-EVALUATE_ARGS ?=
+EVALUATE_ARGS ?= --resume
 
 .PHONY: install test evaluate lint bench clean
 
