@@ -33,27 +33,11 @@ import hashlib
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 DEFAULT_SUITES = "stand-levels,walk-levels"
 PRETRAINED = Path(__file__).resolve().parent / "agents" / "pretrained"
-
-
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that a crash leaves either the old or the new file."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it private
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 PRESENTATION_ONLY = {"plots.py", "paper.py", "render.py"}
@@ -151,6 +135,12 @@ def _read_done(path: Path, scenario_hash: str) -> list[dict]:
                                  f"vs {scenario_hash[:12]}); refusing to mix them: use another --out")
             out.append(rec)
     return out
+
+
+def atomic_write(path: Path, text: str) -> None:
+    from balance_env.fileio import atomic_write as _write
+
+    _write(path, text)
 
 
 def run_suite(suite: str, controllers: list[str], episodes: int, seed: int, out: Path, workers: int,

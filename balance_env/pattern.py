@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import os
-import tempfile
 from pathlib import Path
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
+from .fileio import atomic_file
 from .phase2 import FootTargets
 from .robot import RobotSpec
 
@@ -107,20 +106,10 @@ class Pattern:
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> None:
         """Write an ``.npz`` atomically (a crash never leaves half a file)."""
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:  # a file object: np.savez must not append ".npz"
-                np.savez(f, dt=self.dt, theta=self.theta, com=self.com, zmp=self.zmp, fz=self.fz,
-                         support=self.support, foot_pos=self.foot_pos, foot_rot=self.foot_rot,
-                         end=self.end, joint_names=np.array(self.joint_names))
-                f.flush()
-                os.fsync(f.fileno())
-            os.chmod(tmp, 0o644)  # mkstemp makes it private
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        with atomic_file(path, "wb") as f:  # a file object: np.savez must not append ".npz"
+            np.savez(f, dt=self.dt, theta=self.theta, com=self.com, zmp=self.zmp, fz=self.fz,
+                     support=self.support, foot_pos=self.foot_pos, foot_rot=self.foot_rot,
+                     end=self.end, joint_names=np.array(self.joint_names))
 
     @classmethod
     def load(cls, path: str | Path) -> Pattern:
