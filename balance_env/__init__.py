@@ -1,4 +1,4 @@
-"""balance_env: the COG-Jacobian whole-body balancer (Sugihara, Nakamura & Inoue, 2002)
+"""balance_env: the COG-Jacobian whole-body balancer (Sugihara & Nakamura, IROS 2002)
 on a MuJoCo HOAP-1, as a library and as Gymnasium environments.
 
 Environment ids (``gym.make("balance_env:balance_env/HOAP1Stand-v0")`` works without a
