@@ -170,3 +170,23 @@ def test_ray_backend_gives_the_same_summary(tmp_path):
     _evaluate(*args, "--out", str(tmp_path / "proc"))
     _evaluate(*args, "--out", str(tmp_path / "ray"), "--backend", "ray", timeout=600)
     assert _summary(tmp_path / "proc", "stand-levels") == _summary(tmp_path / "ray", "stand-levels")
+
+
+def test_bundled_agents_load_and_run():
+    """Every agent under agents/pretrained/ loads (model + normalisation + config) and
+    runs one benchmark episode of its own pattern through evaluate's runner."""
+    import evaluate
+
+    stand = evaluate.bundled_agents("stand-levels")
+    walk = evaluate.bundled_agents("walk-levels")
+    assert stand and walk, "the repository bundles trained agents"
+    sc_stand = make_suite("stand-levels", 1, seed=0)[0]
+    for agent in stand:
+        res = run_episode(agent, sc_stand)
+        assert set(res) >= {"fallen", "max_com_error", "peak_joint_torque"}
+        assert res["fallen"] is False  # a 0.5 J_cap push, which the pure method also survives
+    pytest.importorskip("balance_env.walking")
+    sc_walk = make_suite("walk-levels", 1, seed=0)[0]
+    for agent in walk:
+        res = run_episode(agent, sc_walk)
+        assert isinstance(res["fallen"], bool)
