@@ -20,8 +20,8 @@ import copy
 import dataclasses
 import functools
 from collections.abc import Mapping, Sequence
-from typing import NamedTuple
 from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -314,7 +314,7 @@ class RobotSpec:
 
     # ------------------------------------------------------------------ use
     @functools.cached_property
-    def index_cache(self) -> "_Index":
+    def index_cache(self) -> _Index:
         """Index expressions for reading this robot's state out of ``MjData`` fast."""
         m = self.template
         fj = m.body_jntadr[self.trunk_body_id]
