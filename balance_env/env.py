@@ -50,6 +50,7 @@ import numpy as np
 
 from .balancer import Balancer
 from .controllers import CONTROLLERS, make_controller
+from .options import from_dict
 from .pattern import SUPPORT_PHASES, Pattern, standing_pattern
 from .phase1 import PendulumGains
 from .pushes import PushConfig, PushGenerator, PushRecord, make_push
@@ -103,11 +104,7 @@ class WorldConfig:
         if isinstance(value, cls):
             return value
         if isinstance(value, dict):
-            allowed = {f.name for f in dataclasses.fields(cls)}
-            bad = set(value) - allowed
-            if bad:
-                raise ValueError(f"unknown world option(s) {sorted(bad)}; allowed: {sorted(allowed)}")
-            return cls(**value)
+            return from_dict(cls, value, "world")
         raise TypeError(f"world must be None, a WorldConfig or a dict, got {type(value).__name__}")
 
     @property

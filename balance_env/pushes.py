@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .options import from_dict
 from .pattern import Pattern, PatternSample
 from .sim import Push
 from .support import capture_impulse, support_polygon
@@ -63,11 +64,7 @@ class PushConfig:
         if value is None or isinstance(value, cls):
             return value
         if isinstance(value, dict):
-            allowed = {f.name for f in dataclasses.fields(cls)}
-            bad = set(value) - allowed
-            if bad:
-                raise ValueError(f"unknown push option(s) {sorted(bad)}; allowed: {sorted(allowed)}")
-            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
+            return from_dict(cls, value, "push")
         raise TypeError(f"pushes must be None, a PushConfig or a dict, got {type(value).__name__}")
 
 

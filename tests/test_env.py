@@ -33,9 +33,13 @@ def _rollout(env, actions, seed=0):
     return np.array(out), infos
 
 
+WALK = "balance_env:balance_env/HOAP1Walk-v0"
+
+
+@pytest.mark.parametrize("env_id", [STAND, WALK])
 @pytest.mark.parametrize("mode", ACTION_MODES)
-def test_checkers_pass_without_warnings(mode):
-    env = gym.make(STAND, action_mode=mode)
+def test_checkers_pass_without_warnings(env_id, mode):
+    env = gym.make(env_id, action_mode=mode)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped, skip_render_check=True)
@@ -283,19 +287,6 @@ def test_other_robot(spec2):
     for _ in range(100):
         _, _, term, _, _ = env.step(np.zeros(6))
         assert not term
-
-
-WALK = "balance_env:balance_env/HOAP1Walk-v0"
-
-
-@pytest.mark.parametrize("mode", ACTION_MODES)
-def test_walk_checkers_pass_without_warnings(mode):
-    env = gym.make(WALK, action_mode=mode)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env.unwrapped, skip_render_check=True)
-        sb3_check_env(env.unwrapped, warn=True)
-    assert [str(w.message) for w in caught] == []
 
 
 @pytest.mark.parametrize("mode", ["residual", "joint_residual"])

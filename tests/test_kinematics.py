@@ -44,6 +44,19 @@ def _other_relative(spec, model, data, q, side, R0):
     return R0 @ (R.T @ (data.site_xpos[so] - data.site_xpos[sf]))
 
 
+def _central_differences(spec, model, q, h, f):
+    """Central differences of ``f(qpos)`` along each joint, stepping with mj_integratePos."""
+    cols = []
+    for dof in spec.dof_adr:
+        dv = np.zeros(model.nv)
+        dv[dof] = h
+        qp, qm = q.copy(), q.copy()
+        mujoco.mj_integratePos(model, qp, dv, 1.0)
+        mujoco.mj_integratePos(model, qm, dv, -1.0)
+        cols.append((f(qp) - f(qm)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
 @pytest.mark.parametrize("robot", ["spec", "spec2"])
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_cog_jacobian_matches_central_differences(robot, side, request):
@@ -60,15 +73,7 @@ def test_cog_jacobian_matches_central_differences(robot, side, request):
         R0 = data.site_xmat[spec.sole_site_ids[0 if side == "right" else 1]].reshape(3, 3).copy()
         J = cog_jacobian(spec, model, data, side)
         assert J.shape == (3, spec.n_joints)
-        fd = np.empty_like(J)
-        for c, dof in enumerate(spec.dof_adr):
-            dv = np.zeros(model.nv)
-            dv[dof] = h
-            qp, qm = q.copy(), q.copy()
-            mujoco.mj_integratePos(model, qp, dv, 1.0)
-            mujoco.mj_integratePos(model, qm, dv, -1.0)
-            fd[:, c] = (_foot_relative(spec, model, data, qp, side, R0)
-                        - _foot_relative(spec, model, data, qm, side, R0)) / (2 * h)
+        fd = _central_differences(spec, model, q, h, lambda qq, R0=R0: _foot_relative(spec, model, data, qq, side, R0))
         worst = max(worst, float(np.max(np.abs(J - fd))))
     assert worst < 1e-8
 
@@ -101,15 +106,7 @@ def test_relative_foot_jacobian_matches_central_differences(spec):
         forward_kinematics(model, data)
         R0 = data.site_xmat[spec.sole_site_ids[0]].reshape(3, 3).copy()
         J = relative_foot_jacobian(spec, model, data, "right")[:3]
-        fd = np.empty_like(J)
-        for c, dof in enumerate(spec.dof_adr):
-            dv = np.zeros(model.nv)
-            dv[dof] = h
-            qp, qm = q.copy(), q.copy()
-            mujoco.mj_integratePos(model, qp, dv, 1.0)
-            mujoco.mj_integratePos(model, qm, dv, -1.0)
-            fd[:, c] = (_other_relative(spec, model, data, qp, "right", R0)
-                        - _other_relative(spec, model, data, qm, "right", R0)) / (2 * h)
+        fd = _central_differences(spec, model, q, h, lambda qq, R0=R0: _other_relative(spec, model, data, qq, "right", R0))
         assert np.max(np.abs(J - fd)) < 1e-8
 
 
