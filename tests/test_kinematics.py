@@ -106,7 +106,10 @@ def test_relative_foot_jacobian_matches_central_differences(spec):
         forward_kinematics(model, data)
         R0 = data.site_xmat[spec.sole_site_ids[0]].reshape(3, 3).copy()
         J = relative_foot_jacobian(spec, model, data, "right")[:3]
-        fd = _central_differences(spec, model, q, h, lambda qq, R0=R0: _other_relative(spec, model, data, qq, "right", R0))
+        def rel(qq, R0=R0):
+            return _other_relative(spec, model, data, qq, "right", R0)
+
+        fd = _central_differences(spec, model, q, h, rel)
         assert np.max(np.abs(J - fd)) < 1e-8
 
 
