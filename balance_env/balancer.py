@@ -27,7 +27,7 @@ from .robot import RobotSpec
 from .sensors import Measurement
 from .support import ConvexPolygon, support_polygon
 
-__all__ = ["BalancerConfig", "BalancerRecord", "Balancer", "support_side"]
+__all__ = ["BalancerConfig", "BalancerRecord", "Balancer"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,11 +82,6 @@ class BalancerRecord(NamedTuple):
     limited: np.ndarray
     support: str
     guarded: bool
-
-
-def support_side(sample: PatternSample) -> str:
-    """The support sole for phase 2 (see :attr:`PatternSample.support_foot`)."""
-    return sample.support_foot
 
 
 class Balancer:

@@ -43,7 +43,7 @@ import numpy as np
 
 from .controllers import CONTROLLERS, make_controller
 from .pattern import Pattern
-from .pushes import make_push, pattern_capture_impulse
+from .pushes import make_push
 from .robot import RobotSpec, hoap1
 from .sim import Push, Simulation, SimulationUnstable, fallen
 from .support import edge_margin, support_polygon
@@ -432,9 +432,3 @@ def markdown_table(summary: dict, suite: str) -> str:
             line += " |"
         lines.append(line)
     return "\n".join(lines)
-
-
-def capture_impulse_at(spec: RobotSpec, pattern_name: str, t: float, direction: float) -> float:
-    """``J_cap`` of a pattern at time ``t`` along ``direction`` (for reports)."""
-    pat = _pattern(spec, pattern_name)
-    return pattern_capture_impulse(spec, pat.sample(int(round(t / pat.dt))), direction)
