@@ -18,6 +18,7 @@ import dataclasses
 from collections.abc import Sequence
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from .pattern import PatternSample
@@ -138,6 +139,10 @@ class Balancer:
     def set_gains(self, gains: PendulumGains) -> None:
         self.phase1.set_gains(gains)
 
+    def scale_gains(self, kp_scale: np.ndarray, kd_scale: np.ndarray) -> None:
+        """The gains last set (nominal by default) times ``kp_scale``, ``kd_scale`` (3,)."""
+        self.phase1.scale_gains(kp_scale, kd_scale)
+
     def set_weights(self, weights: np.ndarray) -> None:
         self.phase2.set_weights(weights)
 
@@ -173,7 +178,7 @@ class Balancer:
         com = meas.com
         if self._sole_frame:
             k = 0 if now.support_foot == "right" else 1
-            com = now.feet.pos[k] + now.feet.rot[k] @ (meas.sole_rot[k].T @ (com - meas.sole_pos[k]))
+            com = _in_pattern_sole_frame(com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
         if cfg.contact_guard:
             self._update_guard(meas, polygon)
             if self.guarded:
@@ -210,3 +215,17 @@ class Balancer:
                 self.guarded = False
         elif margin < self.config.guard_margin:
             self.guarded = True
+
+
+@numba.njit(cache=True)
+def _in_pattern_sole_frame(com, sole_pos, sole_rot, target_pos, target_rot):
+    """The COG moved with the support sole from its measured pose to its pattern pose:
+    ``target_pos + target_rot sole_rotᵀ (com − sole_pos)``."""
+    local = np.empty(3)
+    for j in range(3):
+        local[j] = (sole_rot[0, j] * (com[0] - sole_pos[0]) + sole_rot[1, j] * (com[1] - sole_pos[1])
+                    + sole_rot[2, j] * (com[2] - sole_pos[2]))
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = target_pos[i] + target_rot[i, 0] * local[0] + target_rot[i, 1] * local[1] + target_rot[i, 2] * local[2]
+    return out

@@ -46,7 +46,7 @@ from .pattern import Pattern
 from .pushes import make_push
 from .robot import RobotSpec, hoap1
 from .sim import Push, Simulation, SimulationUnstable, fallen
-from .support import edge_margin, support_polygon
+from .support import support_margin
 
 __all__ = [
     "SUITES", "STAND_LEVELS", "WALK_LEVELS", "Scenario", "make_suite", "scenario_hash", "run_episode",
@@ -209,6 +209,7 @@ class _Monitor:
         self.max_com_error = 0.0
         self.min_zmp_margin = math.inf
         self.peak_torque = 0.0
+        self._half_extents = np.ascontiguousarray(spec.sole_half_extents, dtype=float)
         m = spec.template
         self.z0 = float(spec.stand_qpos[m.jnt_qposadr[m.body_jntadr[spec.trunk_body_id]] + 2])
 
@@ -217,10 +218,10 @@ class _Monitor:
         meas = sim.measure()
         sample = self.pattern.sample(sim.tick)
         self.max_com_error = max(self.max_com_error, float(np.linalg.norm(meas.com - sample.com)))
-        contact = tuple(bool(f > 1e-3) for f in meas.sole_force)
-        if any(contact) and np.isfinite(meas.zmp[0]):
-            poly = support_polygon(meas.sole_pos, meas.sole_rot, self.spec.sole_half_extents, contact)
-            self.min_zmp_margin = min(self.min_zmp_margin, edge_margin(poly, meas.zmp))
+        contact = meas.sole_force > 1e-3
+        if contact.any() and np.isfinite(meas.zmp[0]):
+            margin = support_margin(meas.sole_pos, meas.sole_rot, self._half_extents, contact, meas.zmp)
+            self.min_zmp_margin = min(self.min_zmp_margin, margin)
         self.peak_torque = max(self.peak_torque, float(np.max(np.abs(sim.data.actuator_force))))
         return fallen(self.spec, sim.model, sim.data, self.z0)
 

@@ -52,11 +52,10 @@ from .balancer import Balancer
 from .controllers import CONTROLLERS, make_controller
 from .options import from_dict
 from .pattern import SUPPORT_PHASES, Pattern, standing_pattern
-from .phase1 import PendulumGains
 from .pushes import PushConfig, PushGenerator, PushRecord, make_push
 from .robot import RobotSpec, hoap1
 from .sim import Push, Simulation, SimulationUnstable, fallen
-from .support import edge_margin, support_polygon
+from .support import support_margin
 
 __all__ = ["BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES"]
 
@@ -244,6 +243,7 @@ class BalanceEnv(gym.Env):
         self.controller = make_controller(controller, robot)
         self.sim: Simulation | None = None
         self._nominal_trunk_z = float(self._trunk_z_of(robot))
+        self._half_extents = np.ascontiguousarray(robot.sole_half_extents, dtype=float)
         self._renderer = None
         self._renderer_model = None
         self._viewer = None
@@ -371,10 +371,8 @@ class BalanceEnv(gym.Env):
             return
         mode = self.action_mode
         if mode in ("gains", "gains_weights"):
-            g = ctrl.nominal_gains
-            scale = self.gain_range ** a[:6]
-            ctrl.set_gains(PendulumGains(kp=tuple(np.asarray(g.kp) * scale[:3]),
-                                         kd=tuple(np.asarray(g.kd) * scale[3:6])))
+            scale = self.gain_range ** a[:6]  # relative to the nominal gains the controller was built with
+            ctrl.scale_gains(scale[:3], scale[3:6])
         if mode in ("weights", "gains_weights"):
             w = a[6:] if mode == "gains_weights" else a
             ctrl.set_weights(ctrl.nominal_weights * self.weight_range ** w)
@@ -462,11 +460,10 @@ class BalanceEnv(gym.Env):
     def _zmp_margin(self, meas, sample) -> float:
         if not np.isfinite(meas.zmp[0]):
             return -0.02
-        contact = tuple(f > 1e-3 for f in meas.sole_force)
-        if not any(contact):
+        contact = meas.sole_force > 1e-3
+        if not contact.any():
             return -0.02
-        poly = support_polygon(meas.sole_pos, meas.sole_rot, self.spec_robot.sole_half_extents, contact)
-        return edge_margin(poly, meas.zmp)
+        return support_margin(meas.sole_pos, meas.sole_rot, self._half_extents, contact, meas.zmp)
 
     def _info(self, meas, unstable: bool) -> dict:
         info: dict[str, Any] = {

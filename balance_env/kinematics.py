@@ -26,6 +26,7 @@ relative angular velocity, world frame).
 from __future__ import annotations
 
 import mujoco
+import numba
 import numpy as np
 
 from .robot import RobotSpec
@@ -149,14 +150,32 @@ def relative_foot_jacobian(
     return relative_foot_jacobian_full(spec, model, data, support, ws)[:, spec.dof_adr]
 
 
-_q_des = np.empty(4)
-_q_cur = np.empty(4)
-_w_local = np.empty(3)
-
-
+@numba.njit(cache=True)
 def rotation_error(R_des: np.ndarray, R_cur: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector ``w`` with ``exp([w]×) R_cur = R_des`` (a new array)."""
-    mujoco.mju_mat2Quat(_q_des, np.ascontiguousarray(R_des).ravel())
-    mujoco.mju_mat2Quat(_q_cur, np.ascontiguousarray(R_cur).ravel())
-    mujoco.mju_subQuat(_w_local, _q_des, _q_cur)  # q_cur * quat(w_local) = q_des
-    return R_cur @ _w_local
+    """World-frame rotation vector ``w`` with ``exp([w]×) R_cur = R_des`` (a new array):
+    the logarithm of ``R_des R_curᵀ``, through its unit quaternion (Shepperd's
+    branch choice, the shorter of the two rotations), angle in ``[0, π]``."""
+    R = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = R_des[i, 0] * R_cur[j, 0] + R_des[i, 1] * R_cur[j, 1] + R_des[i, 2] * R_cur[j, 2]
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    sn = np.sqrt(x * x + y * y + z * z)
+    f = 2.0 * np.arctan2(sn, w) / sn if sn > 0.0 else 2.0
+    out = np.empty(3)
+    out[0], out[1], out[2] = f * x, f * y, f * z
+    return out

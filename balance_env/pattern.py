@@ -65,6 +65,7 @@ class Pattern:
             raise ValueError(f"pattern end must be 'hold' or 'loop', got {self.end!r}")
         for f in ("theta", "com", "zmp", "fz", "support", "foot_pos", "foot_rot"):
             getattr(self, f).setflags(write=False)
+        object.__setattr__(self, "_memo", [None, None])
 
     def __len__(self) -> int:
         return len(self.theta)
@@ -84,17 +85,38 @@ class Pattern:
         return len(self.theta)
 
     def sample(self, tick: int) -> PatternSample:
+        """The pattern at ``tick`` (its arrays are read-only views).  The two most
+        recent samples are memoised: the 1 kHz loop asks for ticks ``i`` and ``i + 1``,
+        then ``i + 1`` and ``i + 2``."""
+        memo = self._memo
+        slot = tick & 1
+        hit = memo[slot]
+        if hit is not None and hit[0] == tick:
+            return hit[1]
+        s = self._sample(tick)
+        memo[slot] = (tick, s)
+        return s
+
+    def _sample(self, tick: int) -> PatternSample:
         k = self.index(tick)
         return PatternSample(
             t=tick * self.dt,
             theta=self.theta[k],
             com=self.com[k],
             zmp=self.zmp[k],
-            fz=float(self.fz[k]),
-            support=SUPPORT_PHASES[int(self.support[k])],
+            fz=self._fz_list[k],
+            support=self._support_names[k],
             feet=FootTargets(self.foot_pos[k], self.foot_rot[k]),
             support_foot=self._support_foot[k],
         )
+
+    @functools.cached_property
+    def _fz_list(self) -> list[float]:
+        return [float(f) for f in self.fz]
+
+    @functools.cached_property
+    def _support_names(self) -> tuple[str, ...]:
+        return tuple(SUPPORT_PHASES[int(s)] for s in self.support)
 
     @functools.cached_property
     def _support_foot(self) -> tuple[str, ...]:

@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from .support import ConvexPolygon, clamp_to_polygon
@@ -125,8 +126,23 @@ class ReferentialCOG:
         self._last_com = np.zeros(3)
 
     def set_gains(self, gains: PendulumGains) -> None:
-        self.gains = gains
+        self._base_gains, self._scales = gains, None
+        self._kp, self._kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
         self.K, self.D = gains.discrete(self.dt)
+
+    def scale_gains(self, kp_scale: np.ndarray, kd_scale: np.ndarray) -> None:
+        """Use the gains last set, multiplied per axis by ``kp_scale`` and ``kd_scale``
+        (3,): the same as ``set_gains(gains.scaled(kp_scale, kd_scale))`` without
+        building and checking a :class:`PendulumGains` (an agent does this every step)."""
+        self._scales = (kp_scale, kd_scale)
+        self.K = self._kp * kp_scale * self.dt * self.dt
+        self.D = self._kd * kd_scale * self.dt
+
+    @property
+    def gains(self) -> PendulumGains:
+        """The gains in use."""
+        g = self._base_gains
+        return g if self._scales is None else g.scaled(*self._scales)
 
     def reset(self, com: np.ndarray, com_cmd: np.ndarray, dx: np.ndarray | None = None) -> None:
         """Start from measured COG ``com`` with pattern COG ``com_cmd`` and carried
@@ -145,19 +161,24 @@ class ReferentialCOG:
     ) -> Phase1Output:
         """One tick: measured COG ``com``; pattern COG, ZMP and vertical force at
         this tick; the support polygon (needed only when clamping)."""
-        dt2 = self.dt * self.dt
-        m, g = self.mass, self.g
-        err = com_cmd - com
-        d_err = err - self.err
+        try:  # the compiled code does not check shapes
+            ok = com.shape == com_cmd.shape == zmp_cmd.shape == (3,)
+        except AttributeError:
+            ok = False
+        if not ok:
+            com, com_cmd, zmp_cmd = (np.asarray(v, dtype=float) for v in (com, com_cmd, zmp_cmd))
+            if not com.shape == com_cmd.shape == zmp_cmd.shape == (3,):
+                raise ValueError(f"com, com_cmd and zmp_cmd must have shape (3,), got {com.shape}, "
+                                 f"{com_cmd.shape} and {zmp_cmd.shape}")
+        fz_cmd = float(fz_cmd)
         carried = self.dx if self.velocity_source == "reference" else com - self._last_com
-        zeta = fz_cmd / (m * max(com[2] - zmp_cmd[2], 1e-3))
-        pd = self.K * err + self.D * d_err
-        zmp_ref = np.empty(3)
-        zmp_ref[:2] = zmp_cmd[:2] - pd[:2] / (zeta * dt2)
-        zmp_ref[2] = zmp_cmd[2]
-        fz_ref = fz_cmd + m * pd[2] / dt2
         clamped = False
-        if self.clamp:
+        if not self.clamp:  # the paper's law: one compiled call
+            err, zmp_ref, fz_ref, zeta, dx = _free_step(com, com_cmd, zmp_cmd, fz_cmd, self.K, self.D, self.err,
+                                                        carried, self.mass, self.g, self.dt)
+        else:
+            err, zmp_ref, fz_ref, zeta = _reference(com, com_cmd, zmp_cmd, fz_cmd, self.K, self.D, self.err,
+                                                    self.mass, self.dt)
             if polygon is None:
                 raise ValueError("the clamped phase 1 needs the support polygon")
             if isinstance(polygon, ConvexPolygon):
@@ -167,14 +188,50 @@ class ReferentialCOG:
             if zc[0] != zmp_ref[0] or zc[1] != zmp_ref[1]:
                 zmp_ref[:2] = zc
                 clamped = True
-            fz_min = self.fz_min_ratio * m * g
+            fz_min = self.fz_min_ratio * self.mass * self.g
             if fz_ref < fz_min:
                 fz_ref = fz_min
                 clamped = True
-        dx = np.empty(3)
-        dx[:2] = carried[:2] + zeta * (com[:2] - zmp_ref[:2]) * dt2
-        dx[2] = carried[2] + (fz_ref / m - g) * dt2
+            dx = _displacement(carried, zeta, com, zmp_ref, fz_ref, self.mass, self.g, self.dt)
         self.dx = dx
         self.err = err
         self._last_com = com.copy()
         return Phase1Output(dx.copy(), zmp_ref, float(fz_ref), float(zeta), clamped)
+
+
+# The per-tick arithmetic, compiled (Numba): a few dozen scalar operations that cost
+# far more as NumPy calls on 3-vectors than as machine code.
+@numba.njit(cache=True)
+def _reference(com, com_cmd, zmp_cmd, fz_cmd, K, D, err_prev, m, dt):
+    """COG error, referential ZMP (eqs. 17–18), ʳᵉᶠf_z (eq. 19) and ζ."""
+    dt2 = dt * dt
+    err = np.empty(3)
+    pd = np.empty(3)
+    for i in range(3):
+        err[i] = com_cmd[i] - com[i]
+        pd[i] = K[i] * err[i] + D[i] * (err[i] - err_prev[i])
+    zeta = fz_cmd / (m * max(com[2] - zmp_cmd[2], 1e-3))
+    zmp_ref = np.empty(3)
+    zmp_ref[0] = zmp_cmd[0] - pd[0] / (zeta * dt2)
+    zmp_ref[1] = zmp_cmd[1] - pd[1] / (zeta * dt2)
+    zmp_ref[2] = zmp_cmd[2]
+    fz_ref = fz_cmd + m * pd[2] / dt2
+    return err, zmp_ref, fz_ref, zeta
+
+
+@numba.njit(cache=True)
+def _displacement(carried, zeta, com, zmp_ref, fz_ref, m, g, dt):
+    """Δx_{i+1} from the carried displacement and the referential ZMP and force."""
+    dt2 = dt * dt
+    dx = np.empty(3)
+    dx[0] = carried[0] + zeta * (com[0] - zmp_ref[0]) * dt2
+    dx[1] = carried[1] + zeta * (com[1] - zmp_ref[1]) * dt2
+    dx[2] = carried[2] + (fz_ref / m - g) * dt2
+    return dx
+
+
+@numba.njit(cache=True)
+def _free_step(com, com_cmd, zmp_cmd, fz_cmd, K, D, err_prev, carried, m, g, dt):
+    """:func:`_reference` then :func:`_displacement` (the unclamped law)."""
+    err, zmp_ref, fz_ref, zeta = _reference(com, com_cmd, zmp_cmd, fz_cmd, K, D, err_prev, m, dt)
+    return err, zmp_ref, fz_ref, zeta, _displacement(carried, zeta, com, zmp_ref, fz_ref, m, g, dt)

@@ -5,7 +5,13 @@
                 J_C Δθ = c     (the other sole's pose relative to the support sole)
     ʳᵉᶠθ_{i+1} = θ_i + Δθ,     Δᶜᵐᵈθ = ᶜᵐᵈθ_{i+1} − θ_i
 
-solved in closed form by :func:`balance_env.wls.constrained_wls`.
+solved in closed form by :func:`balance_env.wls.wls_kernel` (the solve behind
+:func:`balance_env.wls.constrained_wls`).
+
+* **Split of the tick.** MuJoCo computes the kinematics and the raw Jacobians of
+  ``θ_i`` on the controller's own model (:meth:`WholeBodySolver._jacobians`); one
+  compiled call (Numba) then assembles ``J_U`` and ``u``, solves, and repeats the solve
+  for the joint limits.  The NumPy-level cost of a tick is a handful of calls.
 
 * **Joint choice.** Only the ``joints`` given take part; every other joint follows the
   pattern (``Δθ = Δᶜᵐᵈθ``), its contribution moved to the right-hand side.
@@ -31,17 +37,14 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import mujoco
+import numba
 import numpy as np
 
 from .kinematics import forward_kinematics, rotation_error
 from .robot import RobotSpec
-from .wls import _solve
+from .wls import wls_kernel
 
 __all__ = ["Phase2Result", "WholeBodySolver", "FootTargets"]
-
-_NONE = np.zeros(0, dtype=int)
-_NONE.setflags(write=False)
-
 
 class FootTargets(NamedTuple):
     """World poses of the (right, left) soles the pattern wants: positions (2, 3) and
@@ -108,21 +111,38 @@ class WholeBodySolver:
         self._fq = int(self.model.jnt_qposadr[fj])
         self.data.qpos[:] = spec.stand_qpos
         self.data.qpos[self._fq: self._fq + 7] = [0, 0, 0, 1, 0, 0, 0]
-        d = spec.dof_adr
-        contiguous = bool(np.all(np.diff(d) == 1))
-        self._dof = slice(int(d[0]), int(d[-1]) + 1) if contiguous else d
+        self._dof = np.ascontiguousarray(spec.dof_adr, dtype=np.int64)
         self._free = np.zeros(n, dtype=bool)
         self._free[self.joints] = True
-        self._all_free = bool(self._free.all())
-        self._qadr = spec.qpos_adr
+        self._qadr = spec.index_cache.qpos
         self.A = np.empty((9, n))
         self.b = np.empty(9)
+        # views into the buffers, made once (MjData's arrays never move): per support side k,
+        # the arguments of the MuJoCo calls and of the compiled system build
+        data, P, Q = self.data, self._P, self._Q
+        x_g = data.subtree_com[spec.root_body_id]
+        other = [spec.sole_site_ids[1 - k] for k in (0, 1)]
+        self._mj_args = [(P[0:3], P[3:6], P[6:9], Q[0:3], Q[6:9], Q[3:6], x_g, data.site_xpos[other[k]], other[k],
+                          spec.foot_body_ids[k]) for k in (0, 1)]
+        self._kernel_args = [(P, Q, self._dof, x_g, data.site_xpos, data.site_xmat, spec.sole_site_ids[k],
+                              spec.sole_site_ids[1 - k]) for k in (0, 1)]
 
     def set_weights(self, weights: np.ndarray) -> None:
         w = np.asarray(weights, dtype=float)
         if w.shape != (self.spec.n_joints,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
             raise ValueError(f"weights must be {self.spec.n_joints} finite positive numbers, got {weights!r}")
         self.w_inv = 1.0 / w
+
+    def _jacobians(self, theta: np.ndarray, k: int) -> None:
+        """Kinematics of ``theta`` and the raw Jacobians (MuJoCo's part of the tick)."""
+        model, data = self.model, self.data
+        P_com, P_o, P_or, Q_com, Q_comr, Q_o, x_g, p_o, so, fb = self._mj_args[k]
+        data.qpos[self._qadr] = theta
+        forward_kinematics(model, data)
+        mujoco.mj_jacSubtreeCom(model, data, P_com, self.spec.root_body_id)
+        mujoco.mj_jacSite(model, data, P_o, P_or, so)
+        mujoco.mj_jac(model, data, Q_com, Q_comr, x_g, fb)
+        mujoco.mj_jac(model, data, Q_o, self._scratch, p_o, fb)
 
     def constraint_system(
         self,
@@ -139,36 +159,21 @@ class WholeBodySolver:
 
         ``J_G = J_com − J_F(x_G)``, where ``J_F(x_G)`` is the Jacobian of the point of
         the support sole's body that coincides with the COG: the same as
-        ``J_com − J_F + [x_G − p_F]× J_Fω``, in one MuJoCo call."""
-        spec, model, data = self.spec, self.model, self.data
-        if support == "right":
-            k = 0
-        elif support == "left":
-            k = 1
-        else:
-            raise ValueError(f"support must be 'right' or 'left', got {support!r}")
-        data.qpos[self._qadr] = theta
-        forward_kinematics(model, data)
-        sf, so = spec.sole_site_ids[k], spec.sole_site_ids[1 - k]
-        fb = spec.foot_body_ids[k]
-        P, Q = self._P, self._Q
-        x_g = data.subtree_com[spec.root_body_id]
-        p_o = data.site_xpos[so]
-        p_f = data.site_xpos[sf]
-        mujoco.mj_jacSubtreeCom(model, data, P[0:3], spec.root_body_id)
-        mujoco.mj_jacSite(model, data, P[3:6], P[6:9], so)
-        mujoco.mj_jac(model, data, Q[0:3], Q[6:9], x_g, fb)
-        mujoco.mj_jac(model, data, Q[3:6], self._scratch, p_o, fb)
-        np.subtract(P[:, self._dof], Q[:, self._dof], out=self.A)
-        # world <- model-data frame: the map that puts the support sole at its target
-        R_f = data.site_xmat[sf].reshape(3, 3)
-        R_tT = R_f @ feet.rot[k].T  # (R_fw R_fᵀ)ᵀ
-        b = self.b
-        b[0:3] = R_tT @ dx_com
-        b[3:6] = self.foot_gain * (R_tT @ (feet.pos[1 - k] - feet.pos[k]) - (p_o - p_f))
-        b[6:9] = self.foot_gain * rotation_error(R_tT @ feet.rot[1 - k], data.site_xmat[so].reshape(3, 3))
-        com_kin = feet.pos[k] + R_tT.T @ (x_g - p_f)
-        return self.A, b, com_kin
+        ``J_com − J_F + [x_G − p_F]× J_Fω``, in one MuJoCo call.  (Views of buffers
+        reused by the next call.)"""
+        k = _side_index(support)
+        feet, (dx_com,) = _as_feet(feet), _as_arrays(dx_com)  # (an inspection call: not the 1 kHz path)
+        if dx_com.shape != (3,):
+            raise ValueError(f"dx_com must have shape (3,), got {dx_com.shape}")
+        self._jacobians(theta, k)
+        try:
+            com_kin = _build_system(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain,
+                                    self.A, self.b)
+        except numba.core.errors.TypingError:  # not float arrays: convert once, or fail naming the input
+            feet, (dx_com,) = _as_feet(feet), _as_arrays(dx_com)
+            com_kin = _build_system(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain,
+                                    self.A, self.b)
+        return self.A, self.b, com_kin
 
     def solve(
         self,
@@ -180,42 +185,155 @@ class WholeBodySolver:
     ) -> Phase2Result:
         """``ʳᵉᶠθ_{i+1}`` from base ``theta`` (θ_i), the pattern's next angles, the
         referential COG displacement, the support side and the pattern's sole poses."""
-        A, b, com_kin = self.constraint_system(theta, dx_com, support, feet)
-        lo, hi = self.lo, self.hi
-        target = np.minimum(np.maximum(theta_cmd_next, lo), hi)
-        dtheta = target - theta  # joints outside the set follow the (limit-clamped) pattern
-        if self._all_free:  # the common case, without index bookkeeping
-            res = _solve(dtheta, self.w_inv, A, b, self.eps, self.max_damping)
-            new = theta + res.x
-            if not ((new > hi).any() or (new < lo).any()):
-                return Phase2Result(new, res.residual, _NONE, com_kin, res.damping)
-        free = self._free.copy()
-        limited: list[int] = []
-        residual, lam = 0.0, 0.0
-        for _ in range(self.spec.n_joints + 1):
-            idx = np.flatnonzero(free)
-            if idx.size == 0:
-                residual = float(np.max(np.abs(A @ dtheta - b)))
-                break
-            if idx.size == free.size:
-                rhs, Ai = b, A
-            else:
-                fixed = ~free
-                rhs = b - A[:, fixed] @ dtheta[fixed]
-                Ai = A[:, idx]
-            res = _solve(dtheta[idx], self.w_inv[idx], Ai, rhs, self.eps, self.max_damping)
-            new = theta[idx] + res.x
-            high, low = new > hi[idx], new < lo[idx]
-            residual, lam = res.residual, res.damping
-            if not (high.any() or low.any()):
-                dtheta[idx] = res.x
-                break
-            for j in idx[high]:
+        k = _side_index(support)
+        try:  # the compiled code does not check shapes: check them here, cheaply
+            ok = (theta.shape == theta_cmd_next.shape == self.lo.shape and dx_com.shape == (3,)
+                  and feet.pos.shape == (2, 3) and feet.rot.shape == (2, 3, 3))
+        except AttributeError:
+            ok = False
+        if not ok:
+            feet = _as_feet(feet)
+            dx_com, theta, theta_cmd_next = _as_arrays(dx_com, theta, theta_cmd_next)
+            n = self.lo.shape
+            if theta.shape != n or theta_cmd_next.shape != n or dx_com.shape != (3,):
+                raise ValueError(f"need theta and theta_cmd_next of shape {n} and dx_com of shape (3,), got "
+                                 f"{theta.shape}, {theta_cmd_next.shape} and {dx_com.shape}")
+        self._jacobians(theta, k)
+        args = (feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b, theta, theta_cmd_next)
+        try:
+            out = _solve_kernel(*self._kernel_args[k], *args, self.w_inv, self.lo, self.hi, self._free, self.eps,
+                                self.max_damping)
+        except numba.core.errors.TypingError:  # e.g. integer arrays: as floats
+            feet = _as_feet(feet)
+            dx_com, theta, theta_cmd_next = _as_arrays(dx_com, theta, theta_cmd_next)
+            args = (feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b, theta, theta_cmd_next)
+            out = _solve_kernel(*self._kernel_args[k], *args, self.w_inv, self.lo, self.hi, self._free, self.eps,
+                                self.max_damping)
+        return Phase2Result(*out)
+
+
+def _as_arrays(*values) -> tuple[np.ndarray, ...]:
+    out = []
+    for v in values:
+        try:
+            out.append(np.ascontiguousarray(v, dtype=float))
+        except (TypeError, ValueError) as exc:
+            raise TypeError(f"expected an array of numbers, got {v!r}") from exc
+    return tuple(out)
+
+
+def _as_feet(feet) -> FootTargets:
+    pos, rot = _as_arrays(feet[0], feet[1])
+    if pos.shape != (2, 3) or rot.shape != (2, 3, 3):
+        raise ValueError(f"feet must be positions (2, 3) and rotations (2, 3, 3), got {pos.shape} and {rot.shape}")
+    return FootTargets(pos, rot)
+
+
+def _side_index(support: str) -> int:
+    if support == "right":
+        return 0
+    if support == "left":
+        return 1
+    raise ValueError(f"support must be 'right' or 'left', got {support!r}")
+
+
+@numba.njit(cache=True)
+def _build_system(P, Q, dof, x_g, site_xpos, site_xmat, sf, so, feet_pos, feet_rot, k, dx_com, foot_gain, A, b):
+    """Fill ``A`` = J_U and ``b`` = u; return the world COG ``com_kin`` (see
+    :meth:`WholeBodySolver.constraint_system`)."""
+    for i in range(9):
+        for j in range(dof.size):
+            A[i, j] = P[i, dof[j]] - Q[i, dof[j]]
+    # world <- model-data frame: the map that puts the support sole at its target
+    Rf = site_xmat[sf]
+    Ft = feet_rot[k]
+    RtT = np.empty((3, 3))  # (R_fw R_fᵀ)ᵀ = R_f R_targetᵀ
+    for i in range(3):
+        for j in range(3):
+            RtT[i, j] = Rf[3 * i] * Ft[j, 0] + Rf[3 * i + 1] * Ft[j, 1] + Rf[3 * i + 2] * Ft[j, 2]
+    o = 1 - k
+    Ro = np.empty((3, 3))
+    Rdes = np.empty((3, 3))
+    com_kin = np.empty(3)
+    for i in range(3):
+        b[i] = RtT[i, 0] * dx_com[0] + RtT[i, 1] * dx_com[1] + RtT[i, 2] * dx_com[2]
+        s = 0.0
+        for j in range(3):
+            s += RtT[i, j] * (feet_pos[o, j] - feet_pos[k, j])
+        b[3 + i] = foot_gain * (s - (site_xpos[so, i] - site_xpos[sf, i]))
+        for j in range(3):
+            Ro[i, j] = site_xmat[so, 3 * i + j]
+            Rdes[i, j] = RtT[i, 0] * feet_rot[o, 0, j] + RtT[i, 1] * feet_rot[o, 1, j] + RtT[i, 2] * feet_rot[o, 2, j]
+        c = feet_pos[k, i]
+        for j in range(3):
+            c += RtT[j, i] * (x_g[j] - site_xpos[sf, j])
+        com_kin[i] = c
+    w = rotation_error(Rdes, Ro)
+    for i in range(3):
+        b[6 + i] = foot_gain * w[i]
+    return com_kin
+
+
+@numba.njit(cache=True)
+def _solve_kernel(P, Q, dof, x_g, site_xpos, site_xmat, sf, so, feet_pos, feet_rot, k, dx_com, foot_gain, A, b,
+                  theta, theta_cmd_next, w_inv, lo, hi, free0, eps, max_damping):
+    """The constraint system, then the solve with joints frozen at their limits until
+    none leaves them: ``(ʳᵉᶠθ, residual, limited joints, com_kin, λ²)``."""
+    com_kin = _build_system(P, Q, dof, x_g, site_xpos, site_xmat, sf, so, feet_pos, feet_rot, k, dx_com, foot_gain,
+                            A, b)
+    n = theta.size
+    m = A.shape[0]
+    # joints outside the set follow the (limit-clamped) pattern
+    dtheta = np.empty(n)
+    for j in range(n):
+        dtheta[j] = min(max(theta_cmd_next[j], lo[j]), hi[j]) - theta[j]
+    free = free0.copy()
+    limited = np.zeros(n, dtype=np.bool_)
+    residual, lam = 0.0, 0.0
+    for _ in range(n + 1):
+        nf = 0
+        for j in range(n):
+            if free[j]:
+                nf += 1
+        if nf == 0:
+            residual = 0.0
+            for i in range(m):
+                s = -b[i]
+                for j in range(n):
+                    s += A[i, j] * dtheta[j]
+                residual = max(residual, abs(s))
+            break
+        idx = np.empty(nf, dtype=np.int64)
+        c = 0
+        for j in range(n):
+            if free[j]:
+                idx[c] = j
+                c += 1
+        Ai = np.empty((m, nf))
+        rhs = b.copy()
+        for i in range(m):
+            for j in range(n):
+                if not free[j]:
+                    rhs[i] -= A[i, j] * dtheta[j]
+            for c in range(nf):
+                Ai[i, c] = A[i, idx[c]]
+        x, residual, lam = wls_kernel(dtheta[idx], w_inv[idx], Ai, rhs, eps, max_damping)
+        violated = False
+        for c in range(nf):
+            j = idx[c]
+            v = theta[j] + x[c]
+            if v > hi[j]:
                 dtheta[j] = hi[j] - theta[j]
-                free[j] = False
-                limited.append(int(j))
-            for j in idx[low]:
+            elif v < lo[j]:
                 dtheta[j] = lo[j] - theta[j]
-                free[j] = False
-                limited.append(int(j))
-        return Phase2Result(theta + dtheta, residual, np.array(sorted(limited), dtype=int), com_kin, lam)
+            else:
+                continue
+            free[j] = False
+            limited[j] = True
+            violated = True
+        if not violated:
+            for c in range(nf):
+                dtheta[idx[c]] = x[c]
+            break
+    new = theta + dtheta
+    return new, residual, np.flatnonzero(limited), com_kin, lam

@@ -323,6 +323,13 @@ class RobotSpec:
                       slice(qa + 3, qa + 7), slice(da + 3, da + 6))
 
     @functools.cached_property
+    def measure_index(self):
+        """What :func:`balance_env.sensors.measure` needs of this robot, precomputed."""
+        from .sensors import measure_index
+
+        return measure_index(self)
+
+    @functools.cached_property
     def fsr_all(self) -> tuple[np.ndarray, np.ndarray, int]:
         """(sensordata addresses, site ids, number on the right sole) of all sole sensors."""
         return (np.concatenate(self.fsr_adr).astype(int), np.concatenate(self.fsr_site_ids).astype(int),

@@ -11,11 +11,12 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import mujoco
+import numba
 import numpy as np
 
 from .robot import RobotSpec
 
-__all__ = ["Measurement", "measure", "sole_forces", "measured_zmp"]
+__all__ = ["Measurement", "measure", "state_views", "sole_forces", "measured_zmp"]
 
 
 class Measurement(NamedTuple):
@@ -56,33 +57,109 @@ def measured_zmp(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData) ->
     corners, where the sensors are), so the ZMP is ``Σ fᵢ pᵢ / Σ fᵢ``; its z is the
     mean height of the loaded sensors.  NaN when no sensor is loaded."""
     adr, sites, n_right = spec.fsr_all
-    if adr.size == 0:
-        return np.full(3, np.nan), np.zeros(2)
-    f = data.sensordata[adr]
-    total = np.array([f[:n_right].sum(), f[n_right:].sum()])
+    zmp, total = np.empty(3), np.empty(2)
+    _zmp_into(data.sensordata, data.site_xpos, adr, sites, n_right, zmp, total)
+    return zmp, total
+
+
+@numba.njit(cache=True)
+def _zmp_into(sensordata, site_xpos, adr, sites, n_right, zmp, total):
+    total[0] = total[1] = 0.0
+    zmp[0] = zmp[1] = zmp[2] = 0.0
+    for i in range(adr.size):
+        f = sensordata[adr[i]]
+        total[0 if i < n_right else 1] += f
+        for j in range(3):
+            zmp[j] += f * site_xpos[sites[i], j]
     s = total[0] + total[1]
-    if s <= 1e-9:
-        return np.full(3, np.nan), total
-    return (f @ data.site_xpos[sites]) / s, total
+    for j in range(3):
+        zmp[j] = zmp[j] / s if s > 1e-9 else np.nan
 
 
-def measure(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData) -> Measurement:
+# Layout of the one buffer a measurement's arrays are views of (n joints).
+def _layout(n: int) -> dict[str, slice]:
+    sizes = dict(theta=n, dtheta=n, com=3, com_vel=3, zmp=3, sole_force=2, sole_pos=6, sole_rot=18,
+                 trunk_quat=4, trunk_angvel=3)
+    out, a = {}, 0
+    for k, m in sizes.items():
+        out[k] = slice(a, a + m)
+        a += m
+    return out
+
+
+@numba.njit(cache=True)
+def _measure_into(buf, qpos, qvel, subtree_com, subtree_linvel, sensordata, site_xpos, site_xmat,
+                  qpos_adr, dof_adr, root, fsr_adr, fsr_sites, n_right, soles, quat_adr, angvel_adr):
+    n = qpos_adr.size
+    for j in range(n):
+        buf[j] = qpos[qpos_adr[j]]
+        buf[n + j] = qvel[dof_adr[j]]
+    a = 2 * n
+    for j in range(3):
+        buf[a + j] = subtree_com[root, j]
+        buf[a + 3 + j] = subtree_linvel[root, j]
+    _zmp_into(sensordata, site_xpos, fsr_adr, fsr_sites, n_right, buf[a + 6: a + 9], buf[a + 9: a + 11])
+    a += 11
+    for k in range(2):
+        for j in range(3):
+            buf[a + 3 * k + j] = site_xpos[soles[k], j]
+        for j in range(9):
+            buf[a + 6 + 9 * k + j] = site_xmat[soles[k], j]
+    a += 24
+    for j in range(4):
+        buf[a + j] = qpos[quat_adr + j]
+    for j in range(3):
+        buf[a + 4 + j] = qvel[angvel_adr + j]
+
+
+def state_views(data: mujoco.MjData) -> tuple:
+    """The arrays of ``data`` that :func:`measure` reads (views; pass them back as
+    ``views=`` to save re-making them every tick)."""
+    return (data.qpos, data.qvel, data.subtree_com, data.subtree_linvel, data.sensordata, data.site_xpos,
+            data.site_xmat)
+
+
+def measure(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData, *, views: tuple | None = None) -> Measurement:
     """Read a :class:`Measurement` from ``data`` (positions and velocities current,
-    e.g. after ``mj_step1``; the sole sensors are those of the last step)."""
-    root = spec.root_body_id
+    e.g. after ``mj_step1``; the sole sensors are those of the last step).  Its arrays
+    are views of one new buffer: nothing is shared with ``data`` or an earlier
+    measurement.  ``views``: :func:`state_views` of ``data``, if the caller keeps them."""
     mujoco.mj_subtreeVel(model, data)
-    zmp, total = measured_zmp(spec, model, data)
-    ix = spec.index_cache
+    ix = spec.measure_index
+    lay = ix.layout
+    buf = np.empty(ix.size)
+    _measure_into(buf, *(views or state_views(data)), *ix.args)
     return Measurement(
         t=float(data.time),
-        theta=data.qpos[ix.qpos],  # fancy indexing or slicing + copy: always a copy
-        dtheta=data.qvel[ix.dof],
-        com=data.subtree_com[root].copy(),
-        com_vel=data.subtree_linvel[root].copy(),
-        zmp=zmp,
-        sole_force=total,
-        sole_pos=data.site_xpos[ix.soles],
-        sole_rot=data.site_xmat[ix.soles].reshape(2, 3, 3),
-        trunk_quat=data.qpos[ix.quat].copy(),
-        trunk_angvel=data.qvel[ix.angvel].copy(),
+        theta=buf[lay["theta"]],
+        dtheta=buf[lay["dtheta"]],
+        com=buf[lay["com"]],
+        com_vel=buf[lay["com_vel"]],
+        zmp=buf[lay["zmp"]],
+        sole_force=buf[lay["sole_force"]],
+        sole_pos=buf[lay["sole_pos"]].reshape(2, 3),
+        sole_rot=buf[lay["sole_rot"]].reshape(2, 3, 3),
+        trunk_quat=buf[lay["trunk_quat"]],
+        trunk_angvel=buf[lay["trunk_angvel"]],
     )
+
+
+class MeasureIndex(NamedTuple):
+    """What :func:`measure` needs of a robot, precomputed (``RobotSpec.measure_index``)."""
+
+    args: tuple
+    layout: dict
+    size: int
+
+
+def measure_index(spec: RobotSpec) -> MeasureIndex:
+    m = spec.template
+    fj = m.body_jntadr[spec.trunk_body_id]
+    qa, da = int(m.jnt_qposadr[fj]), int(m.jnt_dofadr[fj])
+    adr, sites, n_right = spec.fsr_all
+    i64 = np.int64
+    args = (np.asarray(spec.qpos_adr, dtype=i64), np.asarray(spec.dof_adr, dtype=i64), int(spec.root_body_id),
+            np.asarray(adr, dtype=i64), np.asarray(sites, dtype=i64), int(n_right),
+            np.asarray(spec.sole_site_ids, dtype=i64), qa + 3, da + 3)
+    lay = _layout(spec.n_joints)
+    return MeasureIndex(args, lay, lay["trunk_angvel"].stop)

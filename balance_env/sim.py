@@ -13,18 +13,19 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import mujoco
+import numba
 import numpy as np
 
 from .robot import RobotSpec
-from .sensors import Measurement, measure
+from .sensors import Measurement, measure, state_views
 
 __all__ = ["Push", "Simulation", "SimulationUnstable", "fallen"]
 
-_BAD = [
+_BAD = (
     int(mujoco.mjtWarning.mjWARN_BADQACC),
     int(mujoco.mjtWarning.mjWARN_BADQPOS),
     int(mujoco.mjtWarning.mjWARN_BADQVEL),
-]
+)
 
 
 class SimulationUnstable(RuntimeError):
@@ -50,6 +51,10 @@ class Simulation:
         self.spec = spec
         self.model = model if model is not None else spec.make_model()
         self.data = mujoco.MjData(self.model)
+        self._warnings = self.data.warning.number  # a live view of the counters
+        self._views = state_views(self.data)
+        self._qvel = self.data.qvel
+        self._ctrl_ids = self.spec.actuator_ids
         self.dt = float(self.model.opt.timestep)
         self._pushes: list[Push] = []
         self._push_ticks: list[tuple[int, int, np.ndarray, np.ndarray]] = []
@@ -76,7 +81,7 @@ class Simulation:
 
     def measure(self) -> Measurement:
         """The current state (valid between steps)."""
-        return measure(self.spec, self.model, self.data)
+        return measure(self.spec, self.model, self.data, views=self._views)
 
     # ------------------------------------------------------------------ pushes
     def schedule_push(self, push: Push) -> None:
@@ -111,13 +116,14 @@ class Simulation:
 
         Raises :class:`SimulationUnstable` if the state goes non-finite or MuJoCo flags
         a bad acceleration/position/velocity."""
-        self.data.ctrl[self.spec.actuator_ids] = ctrl
+        model, data = self.model, self.data
+        data.ctrl[self._ctrl_ids] = ctrl
         if self._push_ticks:
             self._apply_pushes()
-        mujoco.mj_step2(self.model, self.data)
+        mujoco.mj_step2(model, data)
         self.tick += 1
-        mujoco.mj_step1(self.model, self.data)
-        if self.data.warning.number[_BAD].any() or not np.isfinite(self.data.qvel).all():
+        mujoco.mj_step1(model, data)
+        if _unstable(self._warnings, self._qvel):
             raise SimulationUnstable(f"simulation unstable at t = {self.time:.3f} s")
 
     def run(self, controller: Callable[[Measurement], np.ndarray], duration: float,
@@ -132,18 +138,41 @@ class Simulation:
             self.step(ctrl)
 
 
+@numba.njit(cache=True)
+def _unstable(warnings, qvel) -> bool:
+    """MuJoCo flagged a bad position/velocity/acceleration, or a velocity is not finite."""
+    for w in _BAD:
+        if warnings[w] > 0:
+            return True
+    for v in qvel:
+        if not np.isfinite(v):
+            return True
+    return False
+
+
+_COS_45 = float(np.cos(np.deg2rad(45.0)))
+
+
 def fallen(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData, nominal_trunk_z: float) -> bool:
     """The documented fall rule: trunk below 60 % of its nominal height, trunk tilted
     more than 45°, or any geom other than the soles' touching the floor."""
     b = spec.trunk_body_id
-    if data.xpos[b][2] < 0.6 * nominal_trunk_z:
+    if data.xpos[b, 2] < 0.6 * nominal_trunk_z:
         return True
-    if data.xmat[b][8] < np.cos(np.deg2rad(45.0)):  # z-axis of the trunk vs world z
+    if data.xmat[b, 8] < _COS_45:  # z-axis of the trunk vs world z
         return True
     if data.ncon == 0:
         return False
-    b1 = model.geom_bodyid[data.contact.geom1]
-    b2 = model.geom_bodyid[data.contact.geom2]
-    other = np.where(b1 == 0, b2, np.where(b2 == 0, b1, -1))  # the robot body touching the world
-    touching = other[other > 0]
-    return bool(np.any((touching != spec.foot_body_ids[0]) & (touching != spec.foot_body_ids[1])))
+    feet = spec.foot_body_ids
+    return _other_body_on_world(model.geom_bodyid, data.contact.geom, feet[0], feet[1])
+
+
+@numba.njit(cache=True)
+def _other_body_on_world(geom_bodyid, contact_geom, foot_a, foot_b) -> bool:
+    """Does any contact join the world (body 0) to a robot body other than the feet?"""
+    for c in range(contact_geom.shape[0]):
+        b1, b2 = geom_bodyid[contact_geom[c, 0]], geom_bodyid[contact_geom[c, 1]]
+        other = b2 if b1 == 0 else (b1 if b2 == 0 else -1)
+        if other > 0 and other != foot_a and other != foot_b:
+            return True
+    return False

@@ -13,6 +13,7 @@ along the push direction ``u``.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 __all__ = [
@@ -22,6 +23,7 @@ __all__ = [
     "inside",
     "clamp_to_polygon",
     "edge_margin",
+    "support_margin",
     "ray_distance",
     "capture_impulse",
     "ConvexPolygon",
@@ -37,23 +39,71 @@ def sole_corners(pos: np.ndarray, rot: np.ndarray, half: np.ndarray) -> np.ndarr
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull (Andrew's monotone chain) of 2-D points."""
-    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
-    if len(pts) <= 2:
-        return np.array(pts)
+    pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    return _hull(pts)
 
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+@numba.njit(cache=True)
+def _hull(pts):
+    n = pts.shape[0]
+    order = np.argsort(pts[:, 1], kind="mergesort")
+    order = order[np.argsort(pts[order, 0], kind="mergesort")]  # lexicographic (x, y)
+    p = pts[order]
+    if n <= 2:
+        return p.copy()
+    chain = np.empty((2 * n, 2))
+    m = 0
+    for half in range(2):  # lower hull left to right, then upper hull right to left
+        start = m
+        for c in range(n):
+            i = c if half == 0 else n - 1 - c
+            while m - start >= 2 and _cross(chain[m - 2], chain[m - 1], p[i]) <= 0.0:
+                m -= 1
+            chain[m] = p[i]
+            m += 1
+        m -= 1  # each half's last point starts the other half
+    return chain[:m].copy()
+
+
+@numba.njit(cache=True)
+def _cross(o, a, b):
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+@numba.njit(cache=True)
+def _sole_points(sole_pos, sole_rot, half_extents, in_contact):
+    """Ground-projected corners of the soles in contact (4 per sole)."""
+    k = 0
+    for s in range(2):
+        if in_contact[s]:
+            k += 4
+    out = np.empty((k, 2))
+    r = 0
+    for s in range(2):
+        if not in_contact[s]:
+            continue
+        hx, hy = half_extents[s, 0], half_extents[s, 1]
+        for cx, cy in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)):
+            for j in range(2):
+                out[r, j] = sole_pos[s, j] + (cx * sole_rot[s, j, 0] + cy * sole_rot[s, j, 1])
+            r += 1
+    return out
+
+
+@numba.njit(cache=True)
+def support_margin(sole_pos, sole_rot, half_extents, in_contact, p) -> float:
+    """Signed distance (m, positive inside) from ``p`` to the support polygon of the
+    soles flagged ``in_contact`` (bool (2,)): :func:`edge_margin` of
+    :func:`support_polygon`, in one compiled call (for per-step metrics)."""
+    poly = _hull(_sole_points(sole_pos, sole_rot, half_extents, in_contact))
+    k = poly.shape[0]
+    best = np.inf
+    for i in range(k):
+        a, b = poly[i], poly[(i + 1) % k]
+        nx, ny = b[1] - a[1], -(b[0] - a[0])  # outward normal of a CCW polygon
+        norm = np.sqrt(nx * nx + ny * ny)
+        best = min(best, ((a[0] - p[0]) * nx + (a[1] - p[1]) * ny) / norm)
+    return best
 
 
 def support_polygon(sole_pos, sole_rot, half_extents, in_contact=(True, True)) -> np.ndarray:

@@ -12,20 +12,21 @@ it in the singularity-robust way of Nakamura and Hanafusa (1986): the damping is
 while the smallest eigenvalue of ``A W⁻¹ Aᵀ`` stays above ``eps`` and grows smoothly
 to ``max_damping`` as it goes to zero.  A damped solve no longer meets the constraint
 exactly; the residual ``‖A x − b‖∞`` is returned so the caller can see it.
+
+The solve itself (:func:`wls_kernel`) is compiled with Numba: it runs every 1 ms
+tick on a 9-row system, where a dozen NumPy/LAPACK calls would cost more in Python
+overhead than in arithmetic.  Its inner matrix is factored by a plain Cholesky
+decomposition written out here, which is exact, allocation-light and deterministic.
 """
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from scipy.linalg import lapack
 
-_dposv = lapack.dposv
-_dtrtri = lapack.dtrtri
-
-__all__ = ["WLSResult", "constrained_wls", "sr_damping"]
+__all__ = ["WLSResult", "constrained_wls", "sr_damping", "wls_kernel"]
 
 
 class WLSResult(NamedTuple):
@@ -39,6 +40,7 @@ class WLSResult(NamedTuple):
     """The damping λ² that was added to ``A W⁻¹ Aᵀ`` (0 for an exact solve)."""
 
 
+@numba.njit(cache=True)
 def sr_damping(min_eig: float, eps: float, max_damping: float) -> float:
     """Singularity-robust damping λ² for a smallest eigenvalue ``min_eig``."""
     if min_eig >= eps:
@@ -66,11 +68,11 @@ def constrained_wls(
         eps: smallest eigenvalue of ``A W⁻¹ Aᵀ`` below which the solve is damped.
         max_damping: damping λ² reached when that eigenvalue is zero.
     """
-    ref = np.asarray(ref, dtype=float)
-    w_inv = np.asarray(w_inv, dtype=float)
-    A = np.asarray(A, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if A.ndim != 2 or A.shape[1] != ref.shape[0] or b.shape != (A.shape[0],):
+    ref = np.ascontiguousarray(ref, dtype=float)
+    w_inv = np.ascontiguousarray(w_inv, dtype=float)
+    A = np.ascontiguousarray(A, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    if ref.ndim != 1 or A.ndim != 2 or A.shape[1] != ref.shape[0] or b.shape != (A.shape[0],):
         raise ValueError(
             f"shape mismatch: ref {ref.shape}, A {A.shape}, b {b.shape}; "
             "need A (k, n), ref (n,), b (k,)"
@@ -79,37 +81,119 @@ def constrained_wls(
         raise ValueError(f"w_inv must be a positive vector of shape {ref.shape}, got {w_inv!r}")
     if A.shape[0] == 0:
         return WLSResult(ref.copy(), 0.0, 0.0)
-    return _solve(ref, w_inv, A, b, eps, max_damping)
+    x, residual, damping = wls_kernel(ref, w_inv, A, b, eps, max_damping)
+    return WLSResult(x, residual, damping)
 
 
-def _solve(ref, w_inv, A, b, eps, max_damping) -> WLSResult:
-    """The unchecked solve (the 1 kHz path calls this directly).
+@numba.njit(cache=True)
+def _cholesky(M, L):
+    """Lower Cholesky factor of ``M`` into ``L``; False if ``M`` is not positive definite."""
+    k = M.shape[0]
+    for j in range(k):
+        s = M[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, k):
+            s = M[i, j]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
 
-    Conditioning is checked cheaply and exactly: with ``M = A W⁻¹ Aᵀ = UᵀU``
-    (Cholesky), ``tr(M⁻¹) = ‖U⁻¹‖²_F`` and ``λ_min ≥ 1 / tr(M⁻¹)``; only when that
-    bound falls below ``eps`` is the exact eigenvalue computed for the damping.
-    (Only unthreaded LAPACK calls on small matrices: a threaded inverse costs
-    milliseconds on a loaded machine.)"""
-    AW = A * w_inv  # A W⁻¹ (W diagonal)
-    M = AW @ A.T
-    rhs = b - A @ ref
-    c, y, info = _dposv(M, rhs)
+
+@numba.njit(cache=True)
+def _cholesky_solve(L, r, y):
+    """``y = (L Lᵀ)⁻¹ r``."""
+    k = L.shape[0]
+    for i in range(k):
+        s = r[i]
+        for p in range(i):
+            s -= L[i, p] * y[p]
+        y[i] = s / L[i, i]
+    for i in range(k - 1, -1, -1):
+        s = y[i]
+        for p in range(i + 1, k):
+            s -= L[p, i] * y[p]
+        y[i] = s / L[i, i]
+
+
+@numba.njit(cache=True)
+def _inverse_trace_bound(L):
+    """``1 / tr(M⁻¹)`` for ``M = L Lᵀ``: a lower bound on ``M``'s smallest eigenvalue.
+    ``tr(M⁻¹) = ‖L⁻¹‖²_F``; ``L⁻¹`` is found column by column by forward substitution."""
+    k = L.shape[0]
+    col = np.empty(k)
+    total = 0.0
+    for j in range(k):
+        for i in range(k):
+            if i < j:
+                col[i] = 0.0
+                continue
+            s = 1.0 if i == j else 0.0
+            for p in range(j, i):
+                s -= L[i, p] * col[p]
+            col[i] = s / L[i, i]
+            total += col[i] * col[i]
+    return 1.0 / total
+
+
+@numba.njit(cache=True)
+def wls_kernel(ref, w_inv, A, b, eps, max_damping):
+    """The unchecked solve: ``(x, ‖A x − b‖∞, λ²)`` (the 1 kHz path calls this directly).
+
+    With ``M = A W⁻¹ Aᵀ = L Lᵀ`` (Cholesky), conditioning is checked cheaply and
+    exactly: ``λ_min ≥ 1 / tr(M⁻¹)``; only when that bound falls below ``eps`` (or the
+    factorisation fails) is the exact smallest eigenvalue computed for the damping."""
+    k, n = A.shape
+    AW = np.empty((k, n))  # A W⁻¹ (W diagonal)
+    for i in range(k):
+        for j in range(n):
+            AW[i, j] = A[i, j] * w_inv[j]
+    M = np.empty((k, k))
+    for i in range(k):
+        for j in range(i + 1):
+            s = 0.0
+            for p in range(n):
+                s += AW[i, p] * A[j, p]
+            M[i, j] = s
+            M[j, i] = s
+    rhs = np.empty(k)
+    for i in range(k):
+        s = b[i]
+        for p in range(n):
+            s -= A[i, p] * ref[p]
+        rhs[i] = s
+    L = np.empty((k, k))
+    y = np.empty(k)
     lam = 0.0
-    if info == 0:
-        uinv = _dtrtri(c)[0]
-        bound = 1.0 / np.sum((uinv * _upper_mask(len(b))) ** 2)
-    if info != 0 or bound < eps:
-        lam = sr_damping(float(np.linalg.eigvalsh(M)[0]), eps, max_damping)
-        if lam > 0.0 or info != 0:
-            Md = M + max(lam, 1e-300) * np.eye(M.shape[0])
-            c, y, info = _dposv(Md, rhs)
-            if info != 0:  # still not positive definite (lam tiny): fall back to lstsq
-                y = np.linalg.lstsq(Md, rhs, rcond=None)[0]
-    x = ref + y @ AW
-    residual = float(np.max(np.abs(A @ x - b)))
-    return WLSResult(x, residual, lam)
-
-
-@functools.lru_cache(maxsize=32)
-def _upper_mask(k: int) -> np.ndarray:
-    return np.triu(np.ones((k, k)))
+    ok = _cholesky(M, L)
+    if not ok or _inverse_trace_bound(L) < eps:
+        lam = sr_damping(np.linalg.eigvalsh(M)[0], eps, max_damping)
+        if lam > 0.0 or not ok:
+            Md = M.copy()
+            for i in range(k):
+                Md[i, i] += max(lam, 1e-300)
+            ok = _cholesky(Md, L)
+            if not ok:  # still not positive definite (λ² tiny): least squares
+                y[:] = np.linalg.lstsq(Md, rhs)[0]
+    if ok:
+        _cholesky_solve(L, rhs, y)
+    x = ref.copy()
+    for i in range(k):
+        for p in range(n):
+            x[p] += y[i] * AW[i, p]
+    residual = 0.0
+    for i in range(k):
+        s = -b[i]
+        for p in range(n):
+            s += A[i, p] * x[p]
+        a = abs(s)
+        if a > residual or a != a:  # NaN propagates
+            residual = a
+    return x, residual, lam
