@@ -39,6 +39,7 @@ import platform  # noqa: E402
 import shlex  # noqa: E402
 import signal  # noqa: E402
 import sys  # noqa: E402
+import threading  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -516,6 +517,8 @@ def train(session: Session) -> dict:
     on KeyboardInterrupt) and RUN/result.yml."""
     from stable_baselines3.common.callbacks import CallbackList
 
+    from agents.callbacks import StopOnRequest
+
     cfg, out, model = session.cfg, session.out, session.model
     remaining = cfg["n_timesteps"] - model.num_timesteps
     if remaining <= 0:
@@ -523,16 +526,30 @@ def train(session: Session) -> dict:
         raise ConfigError(f"the model has already done {model.num_timesteps} steps >= the run's total "
                           f"{cfg['n_timesteps']}; pass a larger --timesteps")
     status, error = "completed", None
+    stop = StopOnRequest()
+
+    def request_stop(signum, frame):  # the first Ctrl-C/SIGTERM: stop at the next step, then save
+        if stop.requested:  # the second: stop now
+            raise KeyboardInterrupt(f"signal {signum}")
+        stop.requested = True
+
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        handlers = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     t0 = time.perf_counter()
     try:
-        model.learn(total_timesteps=remaining, callback=CallbackList(session.callbacks),
+        model.learn(total_timesteps=remaining, callback=CallbackList([*session.callbacks, stop]),
                     log_interval=session.log_interval, reset_num_timesteps=session.resume is None)
+        if stop.requested:
+            status = "interrupted"
     except KeyboardInterrupt:
         status = "interrupted"
     except BaseException as exc:
         status, error = "error", f"{type(exc).__name__}: {exc}"
         raise
     finally:
+        for sig, previous in handlers.items():
+            signal.signal(sig, previous)
         wall = time.perf_counter() - t0
         if session.progress is not None:
             session.progress.close()

@@ -24,7 +24,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
 from .common import atomic_write_text, dump_yaml, save_model_atomic, save_vecnormalize_atomic
 
-__all__ = ["RolloutStatsCallback", "FallRateEvalCallback", "SaveBestCallback", "TqdmCallback"]
+__all__ = ["RolloutStatsCallback", "FallRateEvalCallback", "SaveBestCallback", "TqdmCallback", "StopOnRequest"]
 
 
 class RolloutStatsCallback(BaseCallback):
@@ -156,3 +156,18 @@ class TqdmCallback(BaseCallback):
             self.bar.refresh()
             self.bar.close()
             self.bar = None
+
+
+class StopOnRequest(BaseCallback):
+    """Ends ``learn()`` at the next env step once :attr:`requested` is set (by a signal
+    handler).  Stopping this way, rather than raising ``KeyboardInterrupt`` from the
+    handler, never interrupts compiled code (Numba kernels, PyTorch) half-way: an
+    exception raised inside their callbacks into Python can surface as a
+    ``SystemError`` instead of the interrupt."""
+
+    def __init__(self, verbose: int = 0):
+        super().__init__(verbose)
+        self.requested = False
+
+    def _on_step(self) -> bool:
+        return not self.requested

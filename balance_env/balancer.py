@@ -18,9 +18,9 @@ import dataclasses
 from collections.abc import Sequence
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from ._jit import njit
 from .pattern import PatternSample
 from .phase1 import PendulumGains, ReferentialCOG
 from .phase2 import WholeBodySolver
@@ -217,7 +217,7 @@ class Balancer:
             self.guarded = True
 
 
-@numba.njit(cache=True)
+@njit
 def _in_pattern_sole_frame(com, sole_pos, sole_rot, target_pos, target_rot):
     """The COG moved with the support sole from its measured pose to its pattern pose:
     ``target_pos + target_rot sole_rotᵀ (com − sole_pos)``."""

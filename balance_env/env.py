@@ -371,7 +371,7 @@ class BalanceEnv(gym.Env):
             return
         mode = self.action_mode
         if mode in ("gains", "gains_weights"):
-            scale = self.gain_range ** a[:6]  # relative to the nominal gains the controller was built with
+            scale = self.gain_range ** a[:6]  # times the nominal gains (the env never calls set_gains)
             ctrl.scale_gains(scale[:3], scale[3:6])
         if mode in ("weights", "gains_weights"):
             w = a[6:] if mode == "gains_weights" else a

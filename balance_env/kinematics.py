@@ -26,9 +26,9 @@ relative angular velocity, world frame).
 from __future__ import annotations
 
 import mujoco
-import numba
 import numpy as np
 
+from ._jit import njit
 from .robot import RobotSpec
 
 __all__ = [
@@ -150,11 +150,21 @@ def relative_foot_jacobian(
     return relative_foot_jacobian_full(spec, model, data, support, ws)[:, spec.dof_adr]
 
 
-@numba.njit(cache=True)
 def rotation_error(R_des: np.ndarray, R_cur: np.ndarray) -> np.ndarray:
     """World-frame rotation vector ``w`` with ``exp([w]×) R_cur = R_des`` (a new array):
     the logarithm of ``R_des R_curᵀ``, through its unit quaternion (Shepperd's
-    branch choice, the shorter of the two rotations), angle in ``[0, π]``."""
+    branch choice, the shorter of the two rotations), angle in ``[0, π]``.  Either
+    matrix may be given as 9 numbers, row-major."""
+    a = np.asarray(R_des, dtype=float)
+    b = np.asarray(R_cur, dtype=float)
+    if a.size != 9 or b.size != 9:
+        raise ValueError(f"rotation matrices must be 3×3 (or 9 numbers), got shapes {a.shape} and {b.shape}")
+    return rotation_error_kernel(a.reshape(3, 3), b.reshape(3, 3))
+
+
+@njit
+def rotation_error_kernel(R_des: np.ndarray, R_cur: np.ndarray) -> np.ndarray:
+    """:func:`rotation_error` for 3×3 float arrays, unchecked (for compiled callers)."""
     R = np.empty((3, 3))
     for i in range(3):
         for j in range(3):

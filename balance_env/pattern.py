@@ -67,6 +67,10 @@ class Pattern:
             getattr(self, f).setflags(write=False)
         object.__setattr__(self, "_memo", [None, None])
 
+    def __setstate__(self, state: dict) -> None:  # unpickling: a fresh memo
+        self.__dict__.update(state)
+        object.__setattr__(self, "_memo", [None, None])
+
     def __len__(self) -> int:
         return len(self.theta)
 

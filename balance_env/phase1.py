@@ -35,9 +35,9 @@ from __future__ import annotations
 import dataclasses
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from ._jit import njit
 from .support import ConvexPolygon, clamp_to_polygon
 
 __all__ = ["PendulumGains", "Phase1Output", "ReferentialCOG"]
@@ -134,6 +134,12 @@ class ReferentialCOG:
         """Use the gains last set, multiplied per axis by ``kp_scale`` and ``kd_scale``
         (3,): the same as ``set_gains(gains.scaled(kp_scale, kd_scale))`` without
         building and checking a :class:`PendulumGains` (an agent does this every step)."""
+        kp_scale = np.array(kp_scale, dtype=float)  # copies: later changes by the caller do not leak in
+        kd_scale = np.array(kd_scale, dtype=float)
+        if kp_scale.shape != (3,) or kd_scale.shape != (3,) or not (
+                np.isfinite(kp_scale).all() and np.isfinite(kd_scale).all()
+                and (kp_scale >= 0).all() and (kd_scale >= 0).all()):
+            raise ValueError(f"gain scales must be 3 finite non-negative numbers each, got {kp_scale!r}, {kd_scale!r}")
         self._scales = (kp_scale, kd_scale)
         self.K = self._kp * kp_scale * self.dt * self.dt
         self.D = self._kd * kd_scale * self.dt
@@ -201,7 +207,7 @@ class ReferentialCOG:
 
 # The per-tick arithmetic, compiled (Numba): a few dozen scalar operations that cost
 # far more as NumPy calls on 3-vectors than as machine code.
-@numba.njit(cache=True)
+@njit
 def _reference(com, com_cmd, zmp_cmd, fz_cmd, K, D, err_prev, m, dt):
     """COG error, referential ZMP (eqs. 17–18), ʳᵉᶠf_z (eq. 19) and ζ."""
     dt2 = dt * dt
@@ -219,7 +225,7 @@ def _reference(com, com_cmd, zmp_cmd, fz_cmd, K, D, err_prev, m, dt):
     return err, zmp_ref, fz_ref, zeta
 
 
-@numba.njit(cache=True)
+@njit
 def _displacement(carried, zeta, com, zmp_ref, fz_ref, m, g, dt):
     """Δx_{i+1} from the carried displacement and the referential ZMP and force."""
     dt2 = dt * dt
@@ -230,7 +236,7 @@ def _displacement(carried, zeta, com, zmp_ref, fz_ref, m, g, dt):
     return dx
 
 
-@numba.njit(cache=True)
+@njit
 def _free_step(com, com_cmd, zmp_cmd, fz_cmd, K, D, err_prev, carried, m, g, dt):
     """:func:`_reference` then :func:`_displacement` (the unclamped law)."""
     err, zmp_ref, fz_ref, zeta = _reference(com, com_cmd, zmp_cmd, fz_cmd, K, D, err_prev, m, dt)

@@ -40,7 +40,9 @@ import mujoco
 import numba
 import numpy as np
 
-from .kinematics import forward_kinematics, rotation_error
+from ._jit import njit
+from .kinematics import _side as _side_index
+from .kinematics import forward_kinematics, rotation_error_kernel
 from .robot import RobotSpec
 from .wls import wls_kernel
 
@@ -117,9 +119,21 @@ class WholeBodySolver:
         self._qadr = spec.index_cache.qpos
         self.A = np.empty((9, n))
         self.b = np.empty(9)
-        # views into the buffers, made once (MjData's arrays never move): per support side k,
-        # the arguments of the MuJoCo calls and of the compiled system build
-        data, P, Q = self.data, self._P, self._Q
+        self._bind()
+
+    _VIEWS = ("_mj_args", "_kernel_args")
+
+    def __getstate__(self) -> dict:  # copies and pickles re-make the views of their own buffers
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
+
+    def _bind(self) -> None:
+        """Views into the buffers, made once (MjData's arrays never move): per support
+        side k, the arguments of the MuJoCo calls and of the compiled system build."""
+        spec, data, P, Q = self.spec, self.data, self._P, self._Q
         x_g = data.subtree_com[spec.root_body_id]
         other = [spec.sole_site_ids[1 - k] for k in (0, 1)]
         self._mj_args = [(P[0:3], P[3:6], P[6:9], Q[0:3], Q[6:9], Q[3:6], x_g, data.site_xpos[other[k]], other[k],
@@ -166,13 +180,7 @@ class WholeBodySolver:
         if dx_com.shape != (3,):
             raise ValueError(f"dx_com must have shape (3,), got {dx_com.shape}")
         self._jacobians(theta, k)
-        try:
-            com_kin = _build_system(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain,
-                                    self.A, self.b)
-        except numba.core.errors.TypingError:  # not float arrays: convert once, or fail naming the input
-            feet, (dx_com,) = _as_feet(feet), _as_arrays(dx_com)
-            com_kin = _build_system(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain,
-                                    self.A, self.b)
+        com_kin = _build_system(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b)
         return self.A, self.b, com_kin
 
     def solve(
@@ -229,15 +237,7 @@ def _as_feet(feet) -> FootTargets:
     return FootTargets(pos, rot)
 
 
-def _side_index(support: str) -> int:
-    if support == "right":
-        return 0
-    if support == "left":
-        return 1
-    raise ValueError(f"support must be 'right' or 'left', got {support!r}")
-
-
-@numba.njit(cache=True)
+@njit
 def _build_system(P, Q, dof, x_g, site_xpos, site_xmat, sf, so, feet_pos, feet_rot, k, dx_com, foot_gain, A, b):
     """Fill ``A`` = J_U and ``b`` = u; return the world COG ``com_kin`` (see
     :meth:`WholeBodySolver.constraint_system`)."""
@@ -268,13 +268,13 @@ def _build_system(P, Q, dof, x_g, site_xpos, site_xmat, sf, so, feet_pos, feet_r
         for j in range(3):
             c += RtT[j, i] * (x_g[j] - site_xpos[sf, j])
         com_kin[i] = c
-    w = rotation_error(Rdes, Ro)
+    w = rotation_error_kernel(Rdes, Ro)
     for i in range(3):
         b[6 + i] = foot_gain * w[i]
     return com_kin
 
 
-@numba.njit(cache=True)
+@njit
 def _solve_kernel(P, Q, dof, x_g, site_xpos, site_xmat, sf, so, feet_pos, feet_rot, k, dx_com, foot_gain, A, b,
                   theta, theta_cmd_next, w_inv, lo, hi, free0, eps, max_damping):
     """The constraint system, then the solve with joints frozen at their limits until
@@ -301,7 +301,8 @@ def _solve_kernel(P, Q, dof, x_g, site_xpos, site_xmat, sf, so, feet_pos, feet_r
                 s = -b[i]
                 for j in range(n):
                     s += A[i, j] * dtheta[j]
-                residual = max(residual, abs(s))
+                if abs(s) > residual or s != s:  # NaN propagates
+                    residual = abs(s)
             break
         idx = np.empty(nf, dtype=np.int64)
         c = 0

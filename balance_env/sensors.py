@@ -11,9 +11,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import mujoco
-import numba
 import numpy as np
 
+from ._jit import njit
 from .robot import RobotSpec
 
 __all__ = ["Measurement", "measure", "state_views", "sole_forces", "measured_zmp"]
@@ -62,7 +62,7 @@ def measured_zmp(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData) ->
     return zmp, total
 
 
-@numba.njit(cache=True)
+@njit
 def _zmp_into(sensordata, site_xpos, adr, sites, n_right, zmp, total):
     total[0] = total[1] = 0.0
     zmp[0] = zmp[1] = zmp[2] = 0.0
@@ -87,7 +87,7 @@ def _layout(n: int) -> dict[str, slice]:
     return out
 
 
-@numba.njit(cache=True)
+@njit
 def _measure_into(buf, qpos, qvel, subtree_com, subtree_linvel, sensordata, site_xpos, site_xmat,
                   qpos_adr, dof_adr, root, fsr_adr, fsr_sites, n_right, soles, quat_adr, angvel_adr):
     n = qpos_adr.size

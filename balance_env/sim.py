@@ -13,9 +13,9 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import mujoco
-import numba
 import numpy as np
 
+from ._jit import njit
 from .robot import RobotSpec
 from .sensors import Measurement, measure, state_views
 
@@ -51,15 +51,28 @@ class Simulation:
         self.spec = spec
         self.model = model if model is not None else spec.make_model()
         self.data = mujoco.MjData(self.model)
-        self._warnings = self.data.warning.number  # a live view of the counters
-        self._views = state_views(self.data)
-        self._qvel = self.data.qvel
         self._ctrl_ids = self.spec.actuator_ids
+        self._bind()
         self.dt = float(self.model.opt.timestep)
         self._pushes: list[Push] = []
         self._push_ticks: list[tuple[int, int, np.ndarray, np.ndarray]] = []
         self.tick = 0
         self.reset()
+
+    _VIEWS = ("_warnings", "_qvel", "_views")
+
+    def __getstate__(self) -> dict:  # copies and pickles re-make the views of their own MjData
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
+
+    def _bind(self) -> None:
+        """Views of ``data`` read every tick, made once (MjData's arrays never move)."""
+        self._warnings = self.data.warning.number  # a live view of the counters
+        self._qvel = self.data.qvel
+        self._views = state_views(self.data)
 
     # ------------------------------------------------------------------ state
     def reset(self, qpos: np.ndarray | None = None, qvel: np.ndarray | None = None) -> None:
@@ -138,7 +151,7 @@ class Simulation:
             self.step(ctrl)
 
 
-@numba.njit(cache=True)
+@njit
 def _unstable(warnings, qvel) -> bool:
     """MuJoCo flagged a bad position/velocity/acceleration, or a velocity is not finite."""
     for w in _BAD:
@@ -167,7 +180,7 @@ def fallen(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData, nominal_
     return _other_body_on_world(model.geom_bodyid, data.contact.geom, feet[0], feet[1])
 
 
-@numba.njit(cache=True)
+@njit
 def _other_body_on_world(geom_bodyid, contact_geom, foot_a, foot_b) -> bool:
     """Does any contact join the world (body 0) to a robot body other than the feet?"""
     for c in range(contact_geom.shape[0]):

@@ -13,8 +13,9 @@ along the push direction ``u``.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from ._jit import njit
 
 __all__ = [
     "sole_corners",
@@ -43,7 +44,7 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return _hull(pts)
 
 
-@numba.njit(cache=True)
+@njit
 def _hull(pts):
     n = pts.shape[0]
     order = np.argsort(pts[:, 1], kind="mergesort")
@@ -65,12 +66,12 @@ def _hull(pts):
     return chain[:m].copy()
 
 
-@numba.njit(cache=True)
+@njit
 def _cross(o, a, b):
     return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
-@numba.njit(cache=True)
+@njit
 def _sole_points(sole_pos, sole_rot, half_extents, in_contact):
     """Ground-projected corners of the soles in contact (4 per sole)."""
     k = 0
@@ -90,11 +91,25 @@ def _sole_points(sole_pos, sole_rot, half_extents, in_contact):
     return out
 
 
-@numba.njit(cache=True)
 def support_margin(sole_pos, sole_rot, half_extents, in_contact, p) -> float:
     """Signed distance (m, positive inside) from ``p`` to the support polygon of the
-    soles flagged ``in_contact`` (bool (2,)): :func:`edge_margin` of
-    :func:`support_polygon`, in one compiled call (for per-step metrics)."""
+    soles flagged ``in_contact`` ((right, left)): :func:`edge_margin` of
+    :func:`support_polygon`, with the hull and margin in one compiled call (for
+    per-step metrics).  NaN if any input is NaN."""
+    pos, rot, half, pt = (np.asarray(v, dtype=float) for v in (sole_pos, sole_rot, half_extents, p))
+    contact = np.asarray(in_contact, dtype=bool)
+    if pos.shape != (2, 3) or rot.shape != (2, 3, 3) or half.shape != (2, 2) or contact.shape != (2,) \
+            or pt.shape[0] < 2:
+        raise ValueError(f"need sole_pos (2, 3), sole_rot (2, 3, 3), half_extents (2, 2), in_contact (2,) and a "
+                         f"point of 2 or 3 numbers; got {pos.shape}, {rot.shape}, {half.shape}, {contact.shape}, "
+                         f"{pt.shape}")
+    if not contact.any():
+        raise ValueError("no sole in contact: there is no support polygon")
+    return _support_margin(pos, rot, half, contact, pt)
+
+
+@njit
+def _support_margin(sole_pos, sole_rot, half_extents, in_contact, p) -> float:
     poly = _hull(_sole_points(sole_pos, sole_rot, half_extents, in_contact))
     k = poly.shape[0]
     best = np.inf
@@ -102,7 +117,9 @@ def support_margin(sole_pos, sole_rot, half_extents, in_contact, p) -> float:
         a, b = poly[i], poly[(i + 1) % k]
         nx, ny = b[1] - a[1], -(b[0] - a[0])  # outward normal of a CCW polygon
         norm = np.sqrt(nx * nx + ny * ny)
-        best = min(best, ((a[0] - p[0]) * nx + (a[1] - p[1]) * ny) / norm)
+        d = ((a[0] - p[0]) * nx + (a[1] - p[1]) * ny) / norm
+        if d < best or d != d:  # NaN propagates
+            best = d
     return best
 
 

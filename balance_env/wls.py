@@ -23,8 +23,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba
 import numpy as np
+
+from ._jit import njit
 
 __all__ = ["WLSResult", "constrained_wls", "sr_damping", "wls_kernel"]
 
@@ -40,7 +41,7 @@ class WLSResult(NamedTuple):
     """The damping λ² that was added to ``A W⁻¹ Aᵀ`` (0 for an exact solve)."""
 
 
-@numba.njit(cache=True)
+@njit
 def sr_damping(min_eig: float, eps: float, max_damping: float) -> float:
     """Singularity-robust damping λ² for a smallest eigenvalue ``min_eig``."""
     if min_eig >= eps:
@@ -85,7 +86,7 @@ def constrained_wls(
     return WLSResult(x, residual, damping)
 
 
-@numba.njit(cache=True)
+@njit
 def _cholesky(M, L):
     """Lower Cholesky factor of ``M`` into ``L``; False if ``M`` is not positive definite."""
     k = M.shape[0]
@@ -107,7 +108,7 @@ def _cholesky(M, L):
     return True
 
 
-@numba.njit(cache=True)
+@njit
 def _cholesky_solve(L, r, y):
     """``y = (L Lᵀ)⁻¹ r``."""
     k = L.shape[0]
@@ -123,7 +124,7 @@ def _cholesky_solve(L, r, y):
         y[i] = s / L[i, i]
 
 
-@numba.njit(cache=True)
+@njit
 def _inverse_trace_bound(L):
     """``1 / tr(M⁻¹)`` for ``M = L Lᵀ``: a lower bound on ``M``'s smallest eigenvalue.
     ``tr(M⁻¹) = ‖L⁻¹‖²_F``; ``L⁻¹`` is found column by column by forward substitution."""
@@ -143,7 +144,7 @@ def _inverse_trace_bound(L):
     return 1.0 / total
 
 
-@numba.njit(cache=True)
+@njit
 def wls_kernel(ref, w_inv, A, b, eps, max_damping):
     """The unchecked solve: ``(x, ‖A x − b‖∞, λ²)`` (the 1 kHz path calls this directly).
 
@@ -173,6 +174,9 @@ def wls_kernel(ref, w_inv, A, b, eps, max_damping):
     y = np.empty(k)
     lam = 0.0
     ok = _cholesky(M, L)
+    if not ok and not np.isfinite(M).all():  # NaN/inf in: NaN out, as NumPy would give
+        x = np.full(n, np.nan)
+        return x, np.nan, max_damping
     if not ok or _inverse_trace_bound(L) < eps:
         lam = sr_damping(np.linalg.eigvalsh(M)[0], eps, max_damping)
         if lam > 0.0 or not ok:

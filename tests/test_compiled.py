@@ -164,9 +164,87 @@ def test_compiled_entry_points_check_their_inputs(spec, stand):
         solver.solve(th, th, np.zeros(3), "right", FootTargets(np.zeros((3, 3)), s.feet.rot))
     with pytest.raises(TypeError, match="array of numbers"):
         solver.solve(th, th, ["a", 0, 0], "right", s.feet)
-    with pytest.raises(ValueError, match="support must be 'right' or 'left'"):
+    with pytest.raises(ValueError, match="support foot must be 'right' or 'left'"):
         solver.solve(th, th, np.zeros(3), "middle", s.feet)
     p1 = ReferentialCOG(spec.total_mass, PendulumGains.critically_damped(0.2))
     p1.reset(np.zeros(3), np.zeros(3))
     with pytest.raises(ValueError, match=r"must have shape \(3,\), got \(2,\)"):
         p1.step(np.zeros(2), np.zeros(3), np.zeros(3), 60.0)
+
+
+def test_copies_and_pickles_step_like_the_original():
+    # the compiled path keeps views of its MjData: a copy must re-make them for its own data
+    import copy
+    import pickle
+
+    import gymnasium as gym
+
+    env = gym.make("balance_env:balance_env/HOAP1Stand-v0", action_mode="residual")
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        env.step(rng.uniform(-1, 1, 3))
+    twin = copy.deepcopy(env.unwrapped)
+    thawed = pickle.loads(pickle.dumps(env.unwrapped))
+    for _ in range(30):
+        a = rng.uniform(-1, 1, 3)
+        o1 = env.unwrapped.step(a)[0]
+        np.testing.assert_array_equal(twin.step(a)[0], o1)
+        np.testing.assert_array_equal(thawed.step(a)[0], o1)
+
+
+def test_degenerate_inputs_give_nan_or_inf_not_exceptions(spec):
+    # NumPy's rules inside the compiled code: 1/0 = inf, NaN in → NaN out
+    p1 = ReferentialCOG(spec.total_mass, PendulumGains.critically_damped(0.2))
+    p1.reset(np.zeros(3), np.zeros(3))
+    with np.errstate(all="ignore"):
+        out = p1.step(np.array([0.01, 0.0, 0.2]), np.zeros(3), np.zeros(3), 0.0)  # ζ = 0: no vertical force
+    assert not np.all(np.isfinite(out.zmp_ref[:2]))
+    A = np.array([[1.0, np.nan, 0.0]])
+    res = constrained_wls(np.zeros(3), np.ones(3), A, np.ones(1))
+    assert np.all(np.isnan(res.x)) and np.isnan(res.residual)
+    half = np.array([[0.05, 0.03], [0.05, 0.03]])
+    rot = np.stack([np.eye(3), np.eye(3)])
+    pos = np.array([[0.0, -0.04, 0.0], [0.0, 0.04, 0.0]])
+    assert np.isnan(support_margin(pos, rot, half, [True, True], [np.nan, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="no sole in contact"):
+        support_margin(pos, rot, half, [False, False], np.zeros(3))
+    with pytest.raises(ValueError, match=r"half_extents \(2, 2\)"):
+        support_margin(pos, rot, half[0], [True, True], np.zeros(3))
+
+
+def test_rotation_error_takes_nine_numbers_and_refuses_other_shapes():
+    R = Rotation.from_rotvec([0.1, -0.2, 0.3]).as_matrix()
+    np.testing.assert_allclose(rotation_error(R.ravel(), np.eye(3)), [0.1, -0.2, 0.3], atol=1e-14)
+    with pytest.raises(ValueError, match="3×3"):
+        rotation_error(np.eye(2), np.eye(3))
+
+
+def test_gain_scales_are_checked_and_copied():
+    g = PendulumGains.critically_damped(0.2)
+    p1 = ReferentialCOG(6.5, g)
+    s = np.ones(3)
+    p1.scale_gains(s, s)
+    s[:] = 2.0  # the caller's array changes afterwards: nothing leaks in
+    assert p1.gains == g
+    for bad in (np.array([1.0, -1.0, 1.0]), np.array([1.0, np.nan, 1.0]), np.ones(2)):
+        with pytest.raises(ValueError, match="gain scales"):
+            p1.scale_gains(bad, np.ones(3))
+
+
+def test_kernel_cache_is_dropped_when_any_kernel_module_changes(tmp_path, monkeypatch):
+    from balance_env import _jit
+
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    (cache / "phase2._solve_kernel-1.py311.nbi").write_text("stale")
+    (cache / "phase2._solve_kernel-1.py311.1.nbc").write_text("stale")
+    (cache / "other.pyc").write_text("kept")
+    assert _jit.check_cache(cache)  # no stamp yet: everything compiled goes
+    assert sorted(p.name for p in cache.iterdir()) == ["numba-sources.sha1", "other.pyc"]
+    (cache / "wls.wls_kernel-1.py311.nbi").write_text("fresh")
+    assert not _jit.check_cache(cache)  # sources unchanged: the cache stays
+    assert (cache / "wls.wls_kernel-1.py311.nbi").exists()
+    monkeypatch.setattr(_jit, "sources_fingerprint", lambda: "edited")  # e.g. wls.py changed
+    assert _jit.check_cache(cache)
+    assert not (cache / "wls.wls_kernel-1.py311.nbi").exists()

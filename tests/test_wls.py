@@ -38,8 +38,11 @@ def test_matches_the_full_kkt_solve_and_meets_constraints(n, k, seed):
     if np.linalg.svd(A, compute_uv=False)[-1] < 1e-3:
         return  # near-singular draws are covered by the damped test
     assert res.damping == 0.0
-    assert np.max(np.abs(A @ res.x - b)) < 1e-10
-    np.testing.assert_allclose(res.x, _kkt(ref, w, A, b), atol=1e-9)
+    # the residual of a backward-stable solve scales with |A|·|x|: with σ_min(A) down to 1e-3,
+    # |x| reaches ~500 (seed 630: a residual of 1.2e-10 here, 1.5e-10 with LAPACK's dposv)
+    scale = max(1.0, np.max(np.abs(A)) * np.max(np.abs(res.x)))
+    assert np.max(np.abs(A @ res.x - b)) < 1e-11 * scale
+    np.testing.assert_allclose(res.x, _kkt(ref, w, A, b), atol=1e-9 * scale)
 
 
 @settings(max_examples=100, deadline=None)
