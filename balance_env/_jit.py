@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numba
 
-__all__ = ["njit", "KERNEL_MODULES"]
+__all__ = ["njit", "KERNEL_MODULES", "BoundViews"]
 
 #: The modules of this package that define compiled functions.
 KERNEL_MODULES = ("balancer", "kinematics", "phase1", "phase2", "sensors", "sim", "support", "wls", "_jit")
@@ -63,3 +63,21 @@ def check_cache(cache_dir: Path | None = None) -> bool:
 check_cache()
 
 njit = functools.partial(numba.njit, cache=True, error_model="numpy")
+
+
+class BoundViews:
+    """For objects that keep views of their own buffers for the compiled path (made once
+    by ``_bind``, named in ``_VIEWS``): a copy or a pickle drops those views and makes
+    them afresh for its own buffers, instead of keeping copies that nothing updates."""
+
+    _VIEWS: tuple[str, ...] = ()
+
+    def _bind(self) -> None:
+        raise NotImplementedError
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()

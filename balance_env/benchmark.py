@@ -209,7 +209,6 @@ class _Monitor:
         self.max_com_error = 0.0
         self.min_zmp_margin = math.inf
         self.peak_torque = 0.0
-        self._half_extents = np.ascontiguousarray(spec.sole_half_extents, dtype=float)
         m = spec.template
         self.z0 = float(spec.stand_qpos[m.jnt_qposadr[m.body_jntadr[spec.trunk_body_id]] + 2])
 
@@ -220,7 +219,7 @@ class _Monitor:
         self.max_com_error = max(self.max_com_error, float(np.linalg.norm(meas.com - sample.com)))
         contact = meas.sole_force > 1e-3
         if contact.any() and np.isfinite(meas.zmp[0]):
-            margin = support_margin(meas.sole_pos, meas.sole_rot, self._half_extents, contact, meas.zmp)
+            margin = support_margin(meas.sole_pos, meas.sole_rot, self.spec.sole_half_extents, contact, meas.zmp)
             self.min_zmp_margin = min(self.min_zmp_margin, margin)
         self.peak_torque = max(self.peak_torque, float(np.max(np.abs(sim.data.actuator_force))))
         return fallen(self.spec, sim.model, sim.data, self.z0)

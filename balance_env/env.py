@@ -243,7 +243,6 @@ class BalanceEnv(gym.Env):
         self.controller = make_controller(controller, robot)
         self.sim: Simulation | None = None
         self._nominal_trunk_z = float(self._trunk_z_of(robot))
-        self._half_extents = np.ascontiguousarray(robot.sole_half_extents, dtype=float)
         self._renderer = None
         self._renderer_model = None
         self._viewer = None
@@ -463,7 +462,7 @@ class BalanceEnv(gym.Env):
         contact = meas.sole_force > 1e-3
         if not contact.any():
             return -0.02
-        return support_margin(meas.sole_pos, meas.sole_rot, self._half_extents, contact, meas.zmp)
+        return support_margin(meas.sole_pos, meas.sole_rot, self.spec_robot.sole_half_extents, contact, meas.zmp)
 
     def _info(self, meas, unstable: bool) -> dict:
         info: dict[str, Any] = {

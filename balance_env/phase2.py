@@ -37,10 +37,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import mujoco
-import numba
 import numpy as np
 
-from ._jit import njit
+from ._jit import BoundViews, njit
 from .kinematics import _side as _side_index
 from .kinematics import forward_kinematics, rotation_error_kernel
 from .robot import RobotSpec
@@ -68,7 +67,7 @@ class Phase2Result(NamedTuple):
     damping: float
 
 
-class WholeBodySolver:
+class WholeBodySolver(BoundViews):
     """Phase-2 solver on the controller's nominal model of ``spec``.
 
     Args:
@@ -122,13 +121,6 @@ class WholeBodySolver:
         self._bind()
 
     _VIEWS = ("_mj_args", "_kernel_args")
-
-    def __getstate__(self) -> dict:  # copies and pickles re-make the views of their own buffers
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._bind()
 
     def _bind(self) -> None:
         """Views into the buffers, made once (MjData's arrays never move): per support
@@ -194,9 +186,11 @@ class WholeBodySolver:
         """``ʳᵉᶠθ_{i+1}`` from base ``theta`` (θ_i), the pattern's next angles, the
         referential COG displacement, the support side and the pattern's sole poses."""
         k = _side_index(support)
-        try:  # the compiled code does not check shapes: check them here, cheaply
+        try:  # the compiled code checks neither shapes nor dtypes: check them here, cheaply
             ok = (theta.shape == theta_cmd_next.shape == self.lo.shape and dx_com.shape == (3,)
-                  and feet.pos.shape == (2, 3) and feet.rot.shape == (2, 3, 3))
+                  and feet.pos.shape == (2, 3) and feet.rot.shape == (2, 3, 3)
+                  and theta.dtype == theta_cmd_next.dtype == dx_com.dtype == feet.pos.dtype == feet.rot.dtype
+                  == np.float64)
         except AttributeError:
             ok = False
         if not ok:
@@ -207,16 +201,8 @@ class WholeBodySolver:
                 raise ValueError(f"need theta and theta_cmd_next of shape {n} and dx_com of shape (3,), got "
                                  f"{theta.shape}, {theta_cmd_next.shape} and {dx_com.shape}")
         self._jacobians(theta, k)
-        args = (feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b, theta, theta_cmd_next)
-        try:
-            out = _solve_kernel(*self._kernel_args[k], *args, self.w_inv, self.lo, self.hi, self._free, self.eps,
-                                self.max_damping)
-        except numba.core.errors.TypingError:  # e.g. integer arrays: as floats
-            feet = _as_feet(feet)
-            dx_com, theta, theta_cmd_next = _as_arrays(dx_com, theta, theta_cmd_next)
-            args = (feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b, theta, theta_cmd_next)
-            out = _solve_kernel(*self._kernel_args[k], *args, self.w_inv, self.lo, self.hi, self._free, self.eps,
-                                self.max_damping)
+        out = _solve_kernel(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b,
+                            theta, theta_cmd_next, self.w_inv, self.lo, self.hi, self._free, self.eps, self.max_damping)
         return Phase2Result(*out)
 
 

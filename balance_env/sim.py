@@ -15,7 +15,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from ._jit import njit
+from ._jit import BoundViews, njit
 from .robot import RobotSpec
 from .sensors import Measurement, measure, state_views
 
@@ -43,7 +43,7 @@ class Push(NamedTuple):
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-class Simulation:
+class Simulation(BoundViews):
     """A robot in its world.  ``model`` may differ from ``spec``'s nominal model
     (perturbed masses); it must have the same joints, bodies and sites."""
 
@@ -60,13 +60,6 @@ class Simulation:
         self.reset()
 
     _VIEWS = ("_warnings", "_qvel", "_views")
-
-    def __getstate__(self) -> dict:  # copies and pickles re-make the views of their own MjData
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._bind()
 
     def _bind(self) -> None:
         """Views of ``data`` read every tick, made once (MjData's arrays never move)."""
