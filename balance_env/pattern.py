@@ -20,10 +20,12 @@ from .fileio import atomic_file
 from .phase2 import FootTargets
 from .robot import RobotSpec
 
-__all__ = ["SUPPORT_PHASES", "PatternSample", "Pattern", "standing_pattern"]
+__all__ = ["SUPPORT_PHASES", "SUPPORT_CONTACT", "PatternSample", "Pattern", "standing_pattern"]
 
 #: Support phase codes stored in a pattern.
 SUPPORT_PHASES = ("double", "right", "left")
+#: Soles in contact, ``(right, left)``, for each support phase.
+SUPPORT_CONTACT = {"double": (True, True), "right": (True, False), "left": (False, True)}
 G = 9.81
 
 
@@ -38,6 +40,11 @@ class PatternSample(NamedTuple):
     support_foot: str
     """The sole phase 2 takes as fixed: the supporting sole in single support; in
     double support the sole nearer the pattern's ZMP (ties: the right)."""
+
+    @property
+    def contact(self) -> tuple[bool, bool]:
+        """Which soles the pattern has on the ground, ``(right, left)``."""
+        return SUPPORT_CONTACT[self.support]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -314,6 +314,26 @@ class RobotSpec:
 
     # ------------------------------------------------------------------ use
     @functools.cached_property
+    def free_qpos_adr(self) -> int:
+        """Address in ``qpos`` of the floating base's free joint (position xyz, then quaternion wxyz)."""
+        m = self.template
+        return int(m.jnt_qposadr[m.body_jntadr[self.root_body_id]])
+
+    @functools.cached_property
+    def free_dof_adr(self) -> int:
+        """Address in ``qvel`` of the floating base's free joint (linear, then angular velocity)."""
+        m = self.template
+        return int(m.jnt_dofadr[m.body_jntadr[self.root_body_id]])
+
+    @functools.cached_property
+    def stand_trunk_height(self) -> float:
+        """Height (m) of the trunk body's origin in the standing posture: the fall rule's reference."""
+        data = mujoco.MjData(self.template)
+        data.qpos[:] = self.stand_qpos
+        mujoco.mj_kinematics(self.template, data)
+        return float(data.xpos[self.trunk_body_id, 2])
+
+    @functools.cached_property
     def index_cache(self) -> _Index:
         """Index expressions for reading this robot's state out of ``MjData`` fast."""
         m = self.template

@@ -1,0 +1,43 @@
+"""The package's exceptions: one base, :class:`BalanceEnvError`, for everything it raises
+on purpose.
+
+Each concrete class also subclasses the built-in a caller would expect
+(``ValueError``, ``TypeError``, ``KeyError``, ``FileNotFoundError``, ``RuntimeError``),
+so ``except ValueError`` keeps working while ``except BalanceEnvError`` catches them all.
+Library code never raises ``SystemExit``; the command-line front ends turn these into
+messages and exit codes.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "BalanceEnvError", "BalanceEnvValueError", "BalanceEnvTypeError", "BalanceEnvKeyError",
+    "BalanceEnvFileError", "BalanceEnvRuntimeError",
+]
+
+
+class BalanceEnvError(Exception):
+    """Base of every error ``balance_env`` raises on purpose."""
+
+
+class BalanceEnvValueError(BalanceEnvError, ValueError):
+    """A value out of its allowed set or range (the message names it and what is allowed)."""
+
+
+class BalanceEnvTypeError(BalanceEnvError, TypeError):
+    """An argument of the wrong type (the message names it and the allowed types)."""
+
+
+class BalanceEnvKeyError(BalanceEnvError, KeyError):
+    """An unknown name (a joint, a body, a controller); the message lists those that exist."""
+
+    def __str__(self) -> str:  # KeyError quotes its argument; keep the message readable
+        return str(self.args[0]) if self.args else ""
+
+
+class BalanceEnvFileError(BalanceEnvError, FileNotFoundError):
+    """A file that should exist does not, or cannot be read as what it should be."""
+
+
+class BalanceEnvRuntimeError(BalanceEnvError, RuntimeError):
+    """An operation called in the wrong state (e.g. ``step`` before ``reset``)."""
