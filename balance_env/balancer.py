@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._jit import njit
-from .pattern import PatternSample
+from .pattern import PatternSample, standing_pattern
 from .phase1 import PendulumGains, ReferentialCOG
 from .phase2 import WholeBodySolver
 from .robot import RobotSpec
@@ -130,8 +130,6 @@ class Balancer:
         self._polygon = None
 
     def _stand_com_height(self) -> float:
-        from .pattern import standing_pattern
-
         p = standing_pattern(self.spec)
         return float(p.com[0, 2] - p.zmp[0, 2])
 
@@ -157,9 +155,8 @@ class Balancer:
         """The pattern's support polygon at ``sample`` (cached while it is unchanged)."""
         key = (sample.support, sample.feet.pos.tobytes())
         if key != self._polygon_key:
-            contact = {"double": (True, True), "right": (True, False), "left": (False, True)}[sample.support]
             self._polygon = ConvexPolygon(
-                support_polygon(sample.feet.pos, sample.feet.rot, self.spec.sole_half_extents, contact))
+                support_polygon(sample.feet.pos, sample.feet.rot, self.spec.sole_half_extents, sample.contact))
             self._polygon_key = key
         return self._polygon
 

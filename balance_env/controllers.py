@@ -1,7 +1,8 @@
 """Named controllers: the paper's method, its variants, and open loop.
 
-Every controller has ``reset(measurement, sample)`` and
-``step(measurement, now, next) -> (ʳᵉᶠθ, record)``.
+Every controller satisfies :class:`Controller`: ``reset(measurement, sample)`` and
+``step(measurement, now, nxt, **kw) -> (ʳᵉᶠθ, record)``; the closed loop
+(:class:`balance_env.rollout.Rollout`) runs any of them the same way.
 
 ========================  ======================================================
 name                      what it is
@@ -19,14 +20,35 @@ name                      what it is
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from .balancer import Balancer, BalancerConfig
+from .errors import BalanceEnvValueError
+from .pattern import PatternSample
 from .robot import RobotSpec
+from .sensors import Measurement
 
-__all__ = ["CONTROLLERS", "OpenLoop", "make_controller", "controller_config"]
+__all__ = ["CONTROLLERS", "Controller", "OpenLoop", "make_controller", "controller_config"]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the closed loop needs of a controller (1 kHz).
+
+    ``reset(meas, sample)`` starts it from a measured state and the pattern's first
+    sample; ``step(meas, now, nxt, **kw)`` returns ``ʳᵉᶠθ_{i+1}`` (joint targets,
+    ``spec.joint_names`` order, rad) and a record (``None`` if it keeps none) from this
+    tick's measurement and pattern sample and the next tick's sample.  Keyword
+    arguments are the controller's own per-step inputs (e.g. ``dx_residual`` of
+    :class:`Balancer`, ``theta_offset`` of :class:`OpenLoop`)."""
+
+    def reset(self, meas: Measurement, sample: PatternSample) -> None: ...
+
+    def step(self, meas: Measurement, now: PatternSample, nxt: PatternSample, **kw: Any) -> tuple[np.ndarray, Any]:
+        ...
 
 CONTROLLERS: dict[str, BalancerConfig | None] = {
     "open_loop": None,
@@ -40,22 +62,26 @@ CONTROLLERS: dict[str, BalancerConfig | None] = {
 
 
 class OpenLoop:
-    """Replays the pattern."""
+    """Replays the pattern: ``ʳᵉᶠθ = ᶜᵐᵈθ``, or with ``theta_offset`` (n, rad) the
+    pattern plus that offset, clipped to the joint limits (the pure-RL action)."""
 
     def __init__(self, spec: RobotSpec):
         self.spec = spec
 
-    def reset(self, meas, sample) -> None:
+    def reset(self, meas: Measurement, sample: PatternSample) -> None:
         pass
 
-    def step(self, meas, now, nxt) -> tuple[np.ndarray, None]:
-        return np.asarray(nxt.theta), None
+    def step(self, meas: Measurement, now: PatternSample, nxt: PatternSample,
+             theta_offset: np.ndarray | None = None) -> tuple[np.ndarray, None]:
+        if theta_offset is None:
+            return np.asarray(nxt.theta), None
+        return np.clip(nxt.theta + theta_offset, self.spec.lower, self.spec.upper), None
 
 
 def controller_config(name: str) -> BalancerConfig | None:
     """The :class:`BalancerConfig` of a named controller (``None`` for open loop)."""
     if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
+        raise BalanceEnvValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
     return CONTROLLERS[name]
 
 
@@ -64,13 +90,11 @@ def make_controller(name: str, spec: RobotSpec, **overrides: Any) -> Balancer | 
     cfg = controller_config(name)
     if cfg is None:
         if overrides:
-            raise ValueError(f"open_loop takes no options, got {sorted(overrides)}")
+            raise BalanceEnvValueError(f"open_loop takes no options, got {sorted(overrides)}")
         return OpenLoop(spec)
-    import dataclasses
-
     try:
         cfg = dataclasses.replace(cfg, **overrides)
     except TypeError as exc:
         fields = [f.name for f in dataclasses.fields(BalancerConfig)]
-        raise ValueError(f"bad controller option in {sorted(overrides)}; options are {fields}") from exc
+        raise BalanceEnvValueError(f"bad controller option in {sorted(overrides)}; options are {fields}") from exc
     return Balancer(spec, cfg)

@@ -9,21 +9,27 @@ uniformly from ``magnitude`` — in N·s, or as a fraction of ``J_cap`` in that 
 ``J_cap`` is computed from the **pattern** at the push time (its support polygon and
 COG height), not from the robot's state: the scenario, not the controller, fixes every
 push, so every controller meets exactly the same impulses.
+
+Limits (checked when a config is built): ``magnitude`` and ``interval`` are ranges of
+two finite numbers ``0 <= low <= high``; ``duration`` is finite and > 0; ``interval``'s
+low end is at least the push ``duration`` (pushes never overlap, and one control step
+can never schedule more than a few pushes); ``height`` is finite.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from .options import from_dict
+from .errors import BalanceEnvTypeError, BalanceEnvValueError
+from .options import finite_vector, from_dict, real, real_range
 from .pattern import Pattern, PatternSample
 from .sim import Push
 from .support import capture_impulse, support_polygon
 
-__all__ = ["PushConfig", "PushRecord", "PushGenerator", "pattern_capture_impulse"]
+__all__ = ["PushConfig", "PushRecord", "PushGenerator", "pattern_capture_impulse", "make_push", "scripted_push"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,8 +41,8 @@ class PushConfig:
             fraction of ``J_cap`` for the push's direction (``unit == "jcap"``).
         unit: ``"Ns"`` or ``"jcap"``.
         interval: (low, high) seconds from the episode start (or the previous push's
-            start) to the next push.
-        duration: seconds over which each impulse is spread.
+            start) to the next push; ``low >= duration``.
+        duration: seconds over which each impulse is spread (finite, > 0).
         height: push point above the trunk frame's origin (m, trunk frame).
     """
 
@@ -47,16 +53,18 @@ class PushConfig:
     height: float = 0.0
 
     def __post_init__(self):
-        if self.unit not in ("Ns", "jcap"):
-            raise ValueError(f"push unit must be 'Ns' or 'jcap', got {self.unit!r}")
-        for name in ("magnitude", "interval"):
-            lo, hi = getattr(self, name)
-            if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
-                raise ValueError(f"push {name} must be a range 0 <= low <= high, got {getattr(self, name)!r}")
-        if self.interval[1] <= 0:
-            raise ValueError(f"push interval must allow a positive time, got {self.interval!r}")
-        if not self.duration > 0:
-            raise ValueError(f"push duration must be > 0 s, got {self.duration!r}")
+        if not isinstance(self.unit, str) or self.unit not in ("Ns", "jcap"):
+            raise BalanceEnvValueError(f"push unit must be 'Ns' or 'jcap', got {self.unit!r}")
+        unit = "N·s" if self.unit == "Ns" else "× J_cap"
+        object.__setattr__(self, "magnitude", real_range(self.magnitude, "push magnitude", lo=0.0, unit=unit))
+        duration = real(self.duration, "push duration", lo=0.0, lo_open=True, unit="s")
+        object.__setattr__(self, "duration", duration)
+        interval = real_range(self.interval, "push interval", lo=0.0, unit="s")
+        if interval[0] < duration:
+            raise BalanceEnvValueError(f"push interval must be a range (low, high) with low >= the push duration "
+                                       f"({duration:g} s), so that pushes never overlap; got {self.interval!r}")
+        object.__setattr__(self, "interval", interval)
+        object.__setattr__(self, "height", real(self.height, "push height", unit="m"))
 
     @classmethod
     def coerce(cls, value) -> PushConfig | None:
@@ -65,7 +73,7 @@ class PushConfig:
             return value
         if isinstance(value, dict):
             return from_dict(cls, value, "push")
-        raise TypeError(f"pushes must be None, a PushConfig or a dict, got {type(value).__name__}")
+        raise BalanceEnvTypeError(f"pushes must be None, a PushConfig or a dict, got {type(value).__name__}")
 
 
 class PushRecord(NamedTuple):
@@ -87,8 +95,7 @@ class PushRecord(NamedTuple):
 
 def pattern_capture_impulse(spec, sample: PatternSample, direction: float) -> float:
     """``J_cap`` for a push along ``direction`` at a pattern sample (method.md §6)."""
-    contact = {"double": (True, True), "right": (True, False), "left": (False, True)}[sample.support]
-    poly = support_polygon(sample.feet.pos, sample.feet.rot, spec.sole_half_extents, contact)
+    poly = support_polygon(sample.feet.pos, sample.feet.rot, spec.sole_half_extents, sample.contact)
     u = np.array([np.cos(direction), np.sin(direction)])
     ground = float(np.mean(sample.feet.pos[:, 2]))
     return capture_impulse(poly, sample.com, u, spec.total_mass, ground_z=ground)
@@ -106,8 +113,32 @@ def make_push(spec, pattern: Pattern, start: float, magnitude: float, direction:
     return Push(float(start), imp, float(duration), (0.0, 0.0, float(height))), rec
 
 
+#: The keys a scripted push dict may carry (those of :class:`PushRecord`; only ``start``,
+#: ``impulse`` and ``duration`` are read, the others are the benchmark's bookkeeping).
+SCRIPTED_PUSH_KEYS = tuple(PushRecord._fields)
+
+
+def scripted_push(spec, pattern: Pattern, p: dict[str, Any]) -> tuple[Push, PushRecord]:
+    """One exact push from a dict: ``start`` (s, >= 0), ``impulse`` (3 numbers, N·s, world
+    frame) and optionally ``duration`` (s, default 0.05), applied at the trunk origin."""
+    if not isinstance(p, dict):
+        raise BalanceEnvTypeError(f"a scripted push must be a dict with 'start' and 'impulse', got {p!r}")
+    bad = set(p) - set(SCRIPTED_PUSH_KEYS)
+    missing = {"start", "impulse"} - set(p)
+    if bad or missing:
+        raise BalanceEnvValueError(f"scripted push {p!r}: unknown key(s) {sorted(bad)}, missing {sorted(missing)}; "
+                                   f"it needs 'start' and 'impulse', may have {list(SCRIPTED_PUSH_KEYS)}")
+    start = real(p["start"], "push start", lo=0.0, unit="s")
+    imp = finite_vector(p["impulse"], "push impulse", 3, "N·s")
+    duration = real(p.get("duration", 0.05), "push duration", lo=0.0, lo_open=True, unit="s")
+    mag = float(np.linalg.norm(imp[:2]))
+    _, rec = make_push(spec, pattern, start, mag, float(np.arctan2(imp[1], imp[0])), "Ns", duration)
+    rec = rec._replace(impulse=tuple(float(v) for v in imp))
+    return Push(start, tuple(imp), duration), rec
+
+
 class PushGenerator:
-    """Draws pushes for one episode (call :meth:`schedule` up to a time horizon)."""
+    """Draws pushes for one episode (:meth:`due` gives those due by a time)."""
 
     def __init__(self, spec, pattern: Pattern, config: PushConfig, rng: np.random.Generator):
         self.spec, self.pattern, self.config, self.rng = spec, pattern, config, rng

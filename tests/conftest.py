@@ -7,6 +7,8 @@ import pytest
 
 from balance_env.pattern import standing_pattern
 from balance_env.robot import biped25, hoap1
+from balance_env.rollout import Rollout
+from balance_env.sim import Simulation
 
 
 @pytest.fixture(scope="session")
@@ -25,27 +27,23 @@ def stand(spec):
 
 
 def run_closed_loop(spec, pattern, controller, duration, pushes=(), callback=None, model=None):
-    """Run ``controller`` on a fresh simulation; returns the list of measurements,
-    the records and whether the robot fell (checked every 10 ticks)."""
-    from balance_env.sim import Simulation, fallen
-
+    """Run ``controller`` on a fresh simulation through :class:`Rollout`; returns the list
+    of measurements, the records and whether the robot fell (the rollout's fall rule,
+    checked after every 10th tick; a physics blow-up counts as a fall)."""
     sim = Simulation(spec, model)
+    rollout = Rollout(sim, controller, pattern)
     for p in pushes:
-        sim.schedule_push(p)
-    controller.reset(sim.measure(), pattern.sample(0))
+        rollout.schedule(p)
+    rollout.reset()
     meas, recs = [], []
-    z0 = spec.stand_qpos[2]
-    for i in range(int(round(duration / sim.dt))):
-        m = sim.measure()
-        theta, rec = controller.step(m, pattern.sample(i), pattern.sample(i + 1))
+
+    def on_tick(ro, m, theta):
         meas.append(m)
-        recs.append(rec)
+        recs.append(ro.last_record)
         if callback is not None:
-            callback(sim, m, theta)
-        sim.step(theta)
-        if i % 10 == 0 and fallen(spec, sim.model, sim.data, z0):
-            return meas, recs, True
-    return meas, recs, False
+            callback(ro.sim, m, theta)
+
+    return meas, recs, rollout.run(duration, on_tick=on_tick).fell
 
 
 def tilt_deg(R):

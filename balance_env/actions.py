@@ -1,0 +1,141 @@
+"""The environment's action modes: what an agent's action in ``[-1, 1]`` does.
+
+An :class:`ActionMode` knows its action space, the scale options it takes, and how an
+action acts on the controller: :meth:`ActionMode.apply` sets the controller's knobs
+(gains, weights) and returns the keyword arguments for every tick's
+``controller.step`` of the control period.  A zero action is the pure method exactly.
+
+=================  ========================================================================
+``gains``          6 numbers: phase-1 ``k_p`` (x, y, z) then ``k_d`` (x, y, z), each the
+                   nominal gain times ``gain_range ** a`` (log scale; default range ×¼…×4)
+``weights``        n numbers: the diagonal of ``W``, one per joint (``robot.joint_names``
+                   order), each the nominal weight times ``weight_range ** a`` (×0.1…×10)
+``gains_weights``  both: the 6 gains first, then the n weights
+``residual``       3 numbers: added to the COG-displacement part of ``u`` every tick,
+                   ``a · residual_scale`` metres per tick (default 5e-5 m/tick, i.e. up to
+                   5 cm/s of extra COG velocity command)
+``joint_residual`` n numbers, no balancer: ``ʳᵉᶠθ = ᶜᵐᵈθ + a · joint_residual_scale`` rad
+                   (default 0.1 rad), clipped to the joint limits.  The pure-RL baseline.
+=================  ========================================================================
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .controllers import Controller
+from .errors import BalanceEnvValueError
+from .options import real
+
+__all__ = ["ActionMode", "ACTION_MODES", "ACTION_SCALE_DEFAULTS", "make_action_mode"]
+
+#: The scale options and their defaults.
+ACTION_SCALE_DEFAULTS = {"gain_range": 4.0, "weight_range": 10.0, "residual_scale": 5e-5,
+                         "joint_residual_scale": 0.1}
+_SCALE_LOWER = {"gain_range": 1.0, "weight_range": 1.0, "residual_scale": 0.0, "joint_residual_scale": 0.0}
+
+
+class ActionMode:
+    """One action mode.
+
+    Attributes:
+        name: its name in :data:`ACTION_MODES`.
+        uses_balancer: False for ``joint_residual`` (the controller is open loop).
+        scales: the scale options it was given (all four; each mode reads its own).
+    """
+
+    name = ""
+    uses_balancer = True
+
+    def __init__(self, n_joints: int, **scales: Any):
+        self.n_joints = n_joints
+        merged = {**ACTION_SCALE_DEFAULTS, **scales}
+        self.scales = {k: real(merged[k], k, lo=_SCALE_LOWER[k]) for k in ACTION_SCALE_DEFAULTS}
+        self.space = gym.spaces.Box(-1.0, 1.0, shape=(self.size(),), dtype=np.float32)
+
+    def size(self) -> int:
+        raise NotImplementedError
+
+    def apply(self, controller: Controller, a: np.ndarray) -> dict[str, Any]:
+        """Act on ``controller`` with the (checked, clipped) action ``a``; returns the
+        keyword arguments for ``controller.step`` during this control period."""
+        return {}
+
+
+class _Gains(ActionMode):
+    name = "gains"
+
+    def size(self) -> int:
+        return 6
+
+    def _apply_gains(self, ctrl, a) -> None:
+        scale = self.scales["gain_range"] ** a[:6]  # times the nominal gains (the env never calls set_gains)
+        ctrl.scale_gains(scale[:3], scale[3:6])
+
+    def apply(self, controller, a):
+        self._apply_gains(controller, a)
+        return {}
+
+
+class _Weights(ActionMode):
+    name = "weights"
+
+    def size(self) -> int:
+        return self.n_joints
+
+    def _apply_weights(self, ctrl, w) -> None:
+        ctrl.set_weights(ctrl.nominal_weights * self.scales["weight_range"] ** w)
+
+    def apply(self, controller, a):
+        self._apply_weights(controller, a)
+        return {}
+
+
+class _GainsWeights(_Gains, _Weights):
+    name = "gains_weights"
+
+    def size(self) -> int:
+        return 6 + self.n_joints
+
+    def apply(self, controller, a):
+        self._apply_gains(controller, a)
+        self._apply_weights(controller, a[6:])
+        return {}
+
+
+class _Residual(ActionMode):
+    name = "residual"
+
+    def size(self) -> int:
+        return 3
+
+    def apply(self, controller, a):
+        return {"dx_residual": a * self.scales["residual_scale"]}
+
+
+class _JointResidual(ActionMode):
+    name = "joint_residual"
+    uses_balancer = False
+
+    def size(self) -> int:
+        return self.n_joints
+
+    def apply(self, controller, a):
+        return {"theta_offset": a * self.scales["joint_residual_scale"]}
+
+
+_MODES: dict[str, type[ActionMode]] = {m.name: m for m in (_Gains, _Weights, _GainsWeights, _Residual,
+                                                           _JointResidual)}
+#: The action modes' names.
+ACTION_MODES = tuple(_MODES)
+
+
+def make_action_mode(name: str, n_joints: int, **scales: Any) -> ActionMode:
+    """The action mode ``name`` for a robot of ``n_joints`` joints, with its scale options
+    (:data:`ACTION_SCALE_DEFAULTS`)."""
+    if not isinstance(name, str) or name not in _MODES:
+        raise BalanceEnvValueError(f"unknown action_mode {name!r}; allowed: {', '.join(ACTION_MODES)}")
+    return _MODES[name](n_joints, **scales)
