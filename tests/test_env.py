@@ -305,3 +305,63 @@ def test_walks_every_step_without_pushes(mode):
     feet_x = env.unwrapped.sim.measure().sole_pos[:, 0].mean()
     planned = pattern.foot_pos[-1, :, 0].mean() - pattern.foot_pos[0, :, 0].mean()
     assert feet_x - pattern.foot_pos[0, :, 0].mean() > 0.8 * planned
+
+
+def test_gymnasium_mujoco_conventions():
+    env = gym.make(STAND, pushes=None)
+    assert env.unwrapped.model is None and env.unwrapped.data is None  # no world before the first reset
+    env.reset(seed=0)
+    u = env.unwrapped
+    assert u.dt == 0.01 and u.metadata["render_fps"] == 100 and env.metadata["render_fps"] == 100
+    assert u.model is u.sim.model and u.data is u.sim.data
+    t0 = u.data.time
+    env.step(np.zeros(3, np.float32))
+    assert u.data.time == pytest.approx(t0 + u.dt)
+    slow = BalanceEnv(pushes=None, control_period=0.02)
+    assert slow.dt == 0.02 and slow.metadata["render_fps"] == 50
+    assert BalanceEnv.metadata["render_fps"] == 100  # the class's own dict is not changed per instance
+
+
+def test_make_vec_sync():
+    envs = gym.make_vec(STAND, num_envs=2, vectorization_mode="sync")
+    obs, _ = envs.reset(seed=[1, 2])
+    assert obs.shape == (2,) + envs.single_observation_space.shape
+    for _ in range(3):
+        obs, rew, term, trunc, info = envs.step(np.zeros((2, 3), np.float32))
+    assert rew.shape == (2,) and np.all(np.isfinite(rew)) and not term.any()
+    envs.close()
+
+
+def test_reward_terms_are_reported_and_weighted():
+    env = BalanceEnv(pushes=None)
+    env.reset(seed=0)
+    _, r, _, _, info = env.step(np.zeros(3, np.float32))
+    terms = {k: info[f"reward_{k}"] for k in balance_env.env.REWARD_TERMS}
+    assert r == pytest.approx(sum(terms.values()), abs=1e-12)
+    assert terms["alive"] == 1.0 and terms["fall"] == 0.0 and 0.4 < terms["com"] <= 0.5
+    heavy = BalanceEnv(pushes=None, reward_weights={"com": 2.0, "alive": 0.0})
+    heavy.reset(seed=0)
+    _, r2, _, _, info2 = heavy.step(np.zeros(3, np.float32))
+    assert info2["reward_com"] == pytest.approx(4 * terms["com"]) and info2["reward_alive"] == 0.0
+    assert r2 == pytest.approx(r - 1.0 + 3 * terms["com"])
+
+
+def test_record_video_lasts_as_long_as_the_episode(tmp_path):
+    """RecordVideo writes one frame per agent step at ``render_fps``: a 1 s episode is a
+    1 s video (50 ms steps, to keep the number of rendered frames small)."""
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+    from moviepy import VideoFileClip
+
+    env = RecordVideo(gym.make(STAND, pushes=None, episode_duration=1.0, control_period=0.05, render_mode="rgb_array",
+                               width=64, height=48), str(tmp_path / "videos"), episode_trigger=lambda k: True,
+                      disable_logger=True)
+    env.reset(seed=0)
+    while True:
+        _, _, term, trunc, _ = env.step(np.zeros(3, np.float32))
+        if term or trunc:
+            break
+    env.close()
+    (video,) = (tmp_path / "videos").glob("*.mp4")
+    with VideoFileClip(str(video)) as clip:
+        assert clip.duration == pytest.approx(1.0, abs=0.06)
