@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 
 from ._jit import njit
-from .robot import RobotSpec
+from .robot_spec import RobotSpec
 
 __all__ = [
     "KinematicsWorkspace",

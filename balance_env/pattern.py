@@ -17,16 +17,23 @@ import mujoco
 import numpy as np
 
 from .fileio import atomic_file
-from .phase2 import FootTargets
-from .robot import RobotSpec
+from .robot_spec import RobotSpec
 
-__all__ = ["SUPPORT_PHASES", "SUPPORT_CONTACT", "PatternSample", "Pattern", "standing_pattern"]
+__all__ = ["SUPPORT_PHASES", "SUPPORT_CONTACT", "FootTargets", "PatternSample", "Pattern", "standing_pattern"]
 
 #: Support phase codes stored in a pattern.
 SUPPORT_PHASES = ("double", "right", "left")
 #: Soles in contact, ``(right, left)``, for each support phase.
 SUPPORT_CONTACT = {"double": (True, True), "right": (True, False), "left": (False, True)}
 G = 9.81
+
+
+class FootTargets(NamedTuple):
+    """World poses of the (right, left) soles the pattern wants: positions (2, 3) and
+    rotation matrices (2, 3, 3)."""
+
+    pos: np.ndarray
+    rot: np.ndarray
 
 
 class PatternSample(NamedTuple):

@@ -10,7 +10,7 @@ import functools
 
 from .errors import BalanceEnvValueError
 from .pattern import Pattern, standing_pattern
-from .robot import RobotSpec
+from .robot_spec import RobotSpec
 from .walking import walking_pattern
 
 __all__ = ["PATTERNS", "named_pattern"]

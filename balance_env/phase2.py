@@ -42,18 +42,11 @@ import numpy as np
 from ._jit import BoundViews, njit
 from .kinematics import _side as _side_index
 from .kinematics import forward_kinematics, rotation_error_kernel
-from .robot import RobotSpec
+from .pattern import FootTargets
+from .robot_spec import RobotSpec
 from .wls import wls_kernel
 
-__all__ = ["Phase2Result", "WholeBodySolver", "FootTargets"]
-
-class FootTargets(NamedTuple):
-    """World poses of the (right, left) soles the pattern wants: positions (2, 3) and
-    rotation matrices (2, 3, 3)."""
-
-    pos: np.ndarray
-    rot: np.ndarray
-
+__all__ = ["Phase2Result", "WholeBodySolver"]
 
 class Phase2Result(NamedTuple):
     theta_ref: np.ndarray
@@ -108,8 +101,7 @@ class WholeBodySolver(BoundViews):
         self.hi = spec.upper - limit_margin
         self.foot_gain = float(foot_gain)
         self.eps, self.max_damping = eps, max_damping
-        fj = self.model.body_jntadr[spec.trunk_body_id]
-        self._fq = int(self.model.jnt_qposadr[fj])
+        self._fq = spec.free_qpos_adr
         self.data.qpos[:] = spec.stand_qpos
         self.data.qpos[self._fq: self._fq + 7] = [0, 0, 0, 1, 0, 0, 0]
         self._dof = np.ascontiguousarray(spec.dof_adr, dtype=np.int64)

@@ -5,7 +5,8 @@ their seeded positions, the trunk upright at the seeded height, the COG's ground
 projection at the centre of the support polygon, every joint at least ``margin``
 inside its limits, and otherwise as close as possible to the seed (knees bent, away
 from the straight-knee singularity).  It is solved by Gauss–Newton steps of the same
-weighted, equality-constrained least squares that phase 2 uses (:mod:`.wls`).
+weighted, equality-constrained least squares that phase 2 uses, in the whole-body IK
+that the walking pattern shares (:class:`balance_env.ik.WholeBodyIK`).
 """
 
 from __future__ import annotations
@@ -15,11 +16,11 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from .kinematics import forward_kinematics, rotation_error
-from .robot import RobotSpec, RobotSpecError
-from .wls import constrained_wls
+from .ik import IKTargets, WholeBodyIK
+from .kinematics import forward_kinematics
+from .robot_spec import RobotSpec, RobotSpecError
 
-__all__ = ["StandingPosture", "standing_posture", "default_seed"]
+__all__ = ["StandingPosture", "standing_posture", "default_seed", "knee_joints"]
 
 
 class StandingPosture(NamedTuple):
@@ -32,10 +33,34 @@ class StandingPosture(NamedTuple):
     iterations: int
 
 
+def knee_joints(spec: RobotSpec) -> dict[int, float]:
+    """The knees, found from the joint axes: per leg, the pitch joints (axis within 25°
+    of the world y axis at ``qpos0``) strictly between the first (hip) and the last
+    (ankle) pitch joint of the chain.  Maps each knee's joint index to its flexion
+    sign: the sign of the angle that moves the foot backwards (−x, the robots facing +x
+    as the walking plans also assume), i.e. the knee forwards."""
+    model = spec.template
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    knees = {}
+    for leg, sole in zip(spec.leg_joints, spec.sole_site_ids):
+        chain = sorted(leg, key=lambda k: spec.dof_adr[k])
+        jids = [model.dof_jntid[spec.dof_adr[k]] for k in chain]
+        pitch = [k for k, j in zip(chain, jids) if abs(data.xaxis[j][1]) > np.cos(np.deg2rad(25.0))]
+        for k in pitch[1:-1]:
+            j = model.dof_jntid[spec.dof_adr[k]]
+            foot_motion = np.cross(data.xaxis[j], data.site_xpos[sole] - data.xanchor[j])
+            knees[k] = 1.0 if foot_motion[0] < 0.0 else -1.0
+    return knees
+
+
 def default_seed(spec: RobotSpec, bend: float = np.deg2rad(25.0)) -> np.ndarray:
-    """A seed for a robot that has none: every leg joint whose range lies on one side
-    of zero (a knee) is bent by ``bend`` into its range; all else at zero."""
+    """A seed for a robot that has none, bent out of the straight-knee singularity:
+    every leg joint whose range lies on one side of zero (a knee, usually) is bent by
+    ``bend`` into its range; a knee (:func:`knee_joints`) whose range spans zero, or
+    that has none, is bent by ``bend`` in its flexion direction; all else at zero."""
     seed = np.zeros(spec.n_joints)
+    knees = None
     for leg in spec.leg_joints:
         for k in leg:
             lo, hi = spec.lower[k], spec.upper[k]
@@ -43,6 +68,10 @@ def default_seed(spec: RobotSpec, bend: float = np.deg2rad(25.0)) -> np.ndarray:
                 seed[k] = min(lo + bend, 0.5 * (lo + hi))
             elif hi <= 0.0:
                 seed[k] = max(hi - bend, 0.5 * (lo + hi))
+            else:
+                knees = knee_joints(spec) if knees is None else knees
+                if k in knees:
+                    seed[k] = knees[k] * bend
     return seed
 
 
@@ -60,9 +89,7 @@ def standing_posture(
     if seed is None or not np.any(seed):
         seed = default_seed(spec)
     seed = np.clip(np.asarray(seed, dtype=float), spec.lower + margin, spec.upper - margin)
-    nv = model.nv
-    fq = model.jnt_qposadr[model.body_jntadr[spec.trunk_body_id]]
-    fd = model.jnt_dofadr[model.body_jntadr[spec.trunk_body_id]]
+    fq = spec.free_qpos_adr
     q = model.qpos0.copy()
     q[fq + 3: fq + 7] = [1, 0, 0, 0]
     q[spec.qpos_adr] = seed
@@ -74,44 +101,13 @@ def standing_posture(
     forward_kinematics(model, data)
     # targets: soles at their seeded (x, y), level with the floor, aligned with the world
     sole_targets = [np.array([0.0, data.site_xpos[s][1], 0.0]) for s in spec.sole_site_ids]
-    com_target = 0.5 * (sole_targets[0][:2] + sole_targets[1][:2])
-    trunk_z = float(data.xpos[spec.trunk_body_id][2])
     eye = np.eye(3)
-
-    w_inv = np.ones(nv)
-    w_inv[fd: fd + 6] = 1e6  # the floating base moves freely
-    jp, jr, jc = np.zeros((3, nv)), np.zeros((3, nv)), np.zeros((3, nv))
-    A = np.zeros((18, nv))
-    e = np.zeros(18)
-    err = np.inf
-    it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007 (reported)
-        data.qpos[:] = q
-        forward_kinematics(model, data)
-        r = 0
-        for s, target in zip(spec.sole_site_ids, sole_targets):
-            mujoco.mj_jacSite(model, data, jp, jr, s)
-            A[r: r + 3], A[r + 3: r + 6] = jp, jr
-            e[r: r + 3] = target - data.site_xpos[s]
-            e[r + 3: r + 6] = rotation_error(eye, data.site_xmat[s].reshape(3, 3))
-            r += 6
-        mujoco.mj_jacSubtreeCom(model, data, jc, spec.root_body_id)
-        A[r: r + 2] = jc[:2]
-        e[r: r + 2] = com_target - data.subtree_com[spec.root_body_id][:2]
-        r += 2
-        mujoco.mj_jacBody(model, data, jp, jr, spec.trunk_body_id)
-        A[r: r + 3] = jr
-        e[r: r + 3] = rotation_error(eye, data.xmat[spec.trunk_body_id].reshape(3, 3))
-        A[r + 3] = jp[2]
-        e[r + 3] = trunk_z - data.xpos[spec.trunk_body_id][2]
-        err = float(np.max(np.abs(e)))
-        if err < tol:
-            break
-        ref = np.zeros(nv)
-        ref[spec.dof_adr] = 0.1 * (seed - q[spec.qpos_adr])
-        dq = constrained_wls(ref, w_inv, A, e).x
-        mujoco.mj_integratePos(model, q, dq, 1.0)
-        q[spec.qpos_adr] = np.clip(q[spec.qpos_adr], spec.lower + margin, spec.upper - margin)
+    targets = IKTargets(sole_pos=sole_targets, sole_rot=(eye, eye),
+                        com=0.5 * (sole_targets[0][:2] + sole_targets[1][:2]), trunk_rot=eye,
+                        trunk_z=float(data.xpos[spec.trunk_body_id][2]))
+    ik = WholeBodyIK(spec, model, joints=None, com_axes=2, trunk_height=True, reference=seed,
+                     regularisation=0.1, clip=(spec.lower + margin, spec.upper - margin))
+    q, err, it = ik.solve(q, targets, tol=tol, max_iter=max_iter)
     if err > 1e-6:
         raise RobotSpecError(
             f"standing-posture IK did not converge for {spec.name!r} (task error {err:.2e}); "

@@ -8,13 +8,14 @@ force-weighted mean of the sensor positions (both soles together).
 
 from __future__ import annotations
 
+import weakref
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
 from ._jit import njit
-from .robot import RobotSpec
+from .robot_spec import RobotSpec
 
 __all__ = ["Measurement", "measure", "state_views", "sole_forces", "measured_zmp"]
 
@@ -125,7 +126,7 @@ def measure(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData, *, view
     are views of one new buffer: nothing is shared with ``data`` or an earlier
     measurement.  ``views``: :func:`state_views` of ``data``, if the caller keeps them."""
     mujoco.mj_subtreeVel(model, data)
-    ix = spec.measure_index
+    ix = measure_index(spec)
     lay = ix.layout
     buf = np.empty(ix.size)
     _measure_into(buf, *(views or state_views(data)), *ix.args)
@@ -145,17 +146,26 @@ def measure(spec: RobotSpec, model: mujoco.MjModel, data: mujoco.MjData, *, view
 
 
 class MeasureIndex(NamedTuple):
-    """What :func:`measure` needs of a robot, precomputed (``RobotSpec.measure_index``)."""
+    """What :func:`measure` needs of a robot, precomputed once per spec (:func:`measure_index`)."""
 
     args: tuple
     layout: dict
     size: int
 
 
+_INDEX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def measure_index(spec: RobotSpec) -> MeasureIndex:
-    m = spec.template
-    fj = m.body_jntadr[spec.trunk_body_id]
-    qa, da = int(m.jnt_qposadr[fj]), int(m.jnt_dofadr[fj])
+    """The :class:`MeasureIndex` of ``spec``, made on first use and kept while the spec lives."""
+    ix = _INDEX.get(spec)
+    if ix is None:
+        ix = _INDEX[spec] = _measure_index(spec)
+    return ix
+
+
+def _measure_index(spec: RobotSpec) -> MeasureIndex:
+    qa, da = spec.free_qpos_adr, spec.free_dof_adr
     adr, sites, n_right = spec.fsr_all
     i64 = np.int64
     args = (np.asarray(spec.qpos_adr, dtype=i64), np.asarray(spec.dof_adr, dtype=i64), int(spec.root_body_id),

@@ -149,7 +149,8 @@ def test_wls_zero_row_is_damped_not_a_crash():
 
 
 def test_compiled_entry_points_check_their_inputs(spec, stand):
-    from balance_env.phase2 import FootTargets, WholeBodySolver
+    from balance_env.pattern import FootTargets
+    from balance_env.phase2 import WholeBodySolver
 
     solver = WholeBodySolver(spec)
     s = stand.sample(0)

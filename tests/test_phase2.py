@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from balance_env.kinematics import cog_jacobian, forward_kinematics, relative_foot_jacobian
-from balance_env.phase2 import FootTargets, WholeBodySolver
+from balance_env.pattern import FootTargets
+from balance_env.phase2 import WholeBodySolver
 
 
 def _feet_now(spec, theta):
