@@ -7,9 +7,11 @@ Writes, into the output folder:
   hoap1_stand.png  both views side by side
 
 Offscreen rendering: on a headless machine MuJoCo needs MUJOCO_GL=egl (or osmesa); this
-script sets MUJOCO_GL=egl when the variable is unset.
+script sets MUJOCO_GL=egl when the variable is unset.  Generated files go to results/ by
+default; the README's picture is refreshed with ``--out docs/``.
 
-    MUJOCO_GL=egl .venv/bin/python scripts/render_robot.py --out docs/
+    MUJOCO_GL=egl .venv/bin/python scripts/render_robot.py               # -> results/
+    MUJOCO_GL=egl .venv/bin/python scripts/render_robot.py --out docs/   # the README's copy
 """
 
 from __future__ import annotations
@@ -22,10 +24,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported
 
-import matplotlib  # noqa: E402
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import imageio.v3 as iio  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -49,7 +48,7 @@ def write_png_atomic(path: Path, rgb: np.ndarray) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png.tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
-            plt.imsave(f, rgb, format="png")
+            iio.imwrite(f, rgb, extension=".png")
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
@@ -81,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             "Needs MUJOCO_GL=egl (set by default) or osmesa on a headless machine."
         )
     )
-    parser.add_argument("--out", type=Path, default=Path("docs"), help="output folder (default: docs/)")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results/)")
     parser.add_argument("--width", type=int, default=640, help="width of each view in pixels (default 640)")
     parser.add_argument("--height", type=int, default=480, help="height of each view in pixels (default 480)")
     args = parser.parse_args(argv)
