@@ -5,17 +5,20 @@ of the current state), the controller's measurement and command, then ``mj_step2
 (actuation, contacts, integration).  Splitting the step this way gives the controller
 the current state without a second ``mj_forward``.  A push is an external force at a
 point of the trunk, held for a whole number of ticks so that its impulse is exact.
+
+The closed loop around it (pushes, measurement, controller, fall checks) is
+:class:`balance_env.rollout.Rollout`; :func:`fallen` is the fall rule it applies.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
 
 from ._jit import BoundViews, njit
+from .errors import BalanceEnvRuntimeError, BalanceEnvValueError
 from .robot import RobotSpec
 from .sensors import Measurement, measure, state_views
 
@@ -28,7 +31,7 @@ _BAD = (
 )
 
 
-class SimulationUnstable(RuntimeError):
+class SimulationUnstable(BalanceEnvRuntimeError):
     """The physics produced NaN/inf or MuJoCo flagged a bad state."""
 
 
@@ -93,10 +96,10 @@ class Simulation(BoundViews):
     def schedule_push(self, push: Push) -> None:
         """Apply ``push`` at its start time (rounded to the tick)."""
         if push.duration <= 0:
-            raise ValueError(f"push duration must be > 0 s, got {push.duration}")
+            raise BalanceEnvValueError(f"push duration must be > 0 s, got {push.duration}")
         impulse = np.asarray(push.impulse, dtype=float)
         if impulse.shape != (3,) or not np.all(np.isfinite(impulse)):
-            raise ValueError(f"push impulse must be 3 finite numbers (N·s), got {push.impulse!r}")
+            raise BalanceEnvValueError(f"push impulse must be 3 finite numbers (N·s), got {push.impulse!r}")
         n = max(1, int(round(push.duration / self.dt)))
         t0 = int(round(push.start / self.dt))
         self._pushes.append(push)
@@ -131,17 +134,6 @@ class Simulation(BoundViews):
         mujoco.mj_step1(model, data)
         if _unstable(self._warnings, self._qvel):
             raise SimulationUnstable(f"simulation unstable at t = {self.time:.3f} s")
-
-    def run(self, controller: Callable[[Measurement], np.ndarray], duration: float,
-            callback: Callable[[Simulation, Measurement, np.ndarray], bool | None] | None = None) -> None:
-        """Run ``controller`` (measurement → joint targets) for ``duration`` seconds.
-        ``callback(sim, measurement, ctrl)`` is called every tick; returning True stops."""
-        for _ in range(int(round(duration / self.dt))):
-            meas = self.measure()
-            ctrl = controller(meas)
-            if callback is not None and callback(self, meas, ctrl):
-                return
-            self.step(ctrl)
 
 
 @njit
