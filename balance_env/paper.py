@@ -1,8 +1,10 @@
 """Reproduce the paper's simulations (Figs. 5–8): ``python -m balance_env.paper``.
 
 Standing (Figs. 5, 6) and walking (Figs. 7, 8) under random impulses, each run with the
-pure method (``cog_jacobian``) and with open loop on the *same* pushes.  Writes under
-``docs/`` (or ``--out``):
+pure method (``cog_jacobian``) and with open loop on the *same* pushes, through the one
+closed loop (:class:`balance_env.rollout.Rollout`, fall check every 10 ms after the
+period's last tick, as in the benchmark).  Writes under ``results/paper/`` (or
+``--out``):
 
 * ``fig6_stand_cog.png`` / ``fig8_walk_cog.png``: COG along x, y, z, commanded against
   actual, for both controllers, with the pushes marked;
@@ -12,7 +14,8 @@ pure method (``cog_jacobian``) and with open loop on the *same* pushes.  Writes 
 * ``paper_runs.json``: the pushes and, per run, whether it fell, the COG tracking RMS
   and the largest COG error — the numbers the README quotes.
 
-Needs ``MUJOCO_GL=egl`` (set by default here) on a headless machine.
+``--docs`` copies those files (the ones the README shows: :data:`DOCS_FILES`) into
+``docs/``.  Needs ``MUJOCO_GL=egl`` (set by default here) on a headless machine.
 """
 
 from __future__ import annotations
@@ -20,7 +23,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -29,13 +34,23 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .controllers import make_controller  # noqa: E402
+from .fileio import atomic_write  # noqa: E402
 from .pattern import Pattern  # noqa: E402
+from .patterns import named_pattern  # noqa: E402
 from .plots import _plt, save_figure  # noqa: E402
 from .pushes import PushConfig, PushGenerator  # noqa: E402
 from .robot import RobotSpec, hoap1  # noqa: E402
-from .sim import Simulation, SimulationUnstable, fallen  # noqa: E402
+from .rollout import Rollout  # noqa: E402
+from .sim import Simulation  # noqa: E402
+
+__all__ = ["FPS", "DOCS_FILES", "DEFAULT_OUT", "run", "reproduce", "copy_to_docs", "main"]
 
 FPS = 25
+DEFAULT_OUT = Path("results") / "paper"
+#: What ``--docs`` copies into ``docs/`` (the README shows or links them).
+DOCS_FILES = ("fig5_stand_strip.png", "fig6_stand_cog.png", "fig7_walk_strip.png", "fig8_walk_cog.png",
+              "stand_cog_jacobian.mp4", "stand_open_loop.mp4", "walk_cog_jacobian.mp4", "walk_open_loop.mp4",
+              "paper_runs.json")
 
 
 def _pushes(spec, pattern, duration, config, seed):
@@ -44,43 +59,40 @@ def _pushes(spec, pattern, duration, config, seed):
 
 
 def run(spec: RobotSpec, pattern: Pattern, controller: str, duration: float, pushes, frames: bool,
-        width: int = 480, height: int = 360) -> dict:
-    """One run: COG trajectory (commanded and actual) every 10 ms, frames at FPS."""
+        width: int = 480, height: int = 360, on_check: Callable[[Simulation], None] | None = None) -> dict:
+    """One run: COG trajectory (commanded and actual) every 10 ms, frames at :data:`FPS`;
+    it goes on 1 s past a fall (for the video).  ``on_check(sim)`` is called at every
+    fall check (every 10 ms after the period's last tick, until the fall)."""
     sim = Simulation(spec)
+    ro = Rollout(sim, make_controller(controller, spec), pattern)
     for push, _ in pushes:
-        sim.schedule_push(push)
-    ctrl = make_controller(controller, spec)
-    ctrl.reset(sim.measure(), pattern.sample(0))
-    m = spec.template
-    z0 = float(spec.stand_qpos[m.jnt_qposadr[m.body_jntadr[spec.trunk_body_id]] + 2])
+        ro.schedule(push)
+    ro.reset()
     renderer = mujoco.Renderer(sim.model, height, width) if frames else None
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     cam.trackbodyid = spec.trunk_body_id
     cam.distance, cam.azimuth, cam.elevation = 0.8, 120.0, -10.0
     t, com, cmd, imgs = [], [], [], []
-    fell_at = None
     every = int(round(1.0 / FPS / sim.dt))
+
+    def record(r: Rollout, meas, theta) -> None:  # before the tick's sim.step: the state meas came from
+        i = r.sim.tick
+        if i % 10 == 0:
+            t.append(r.sim.time)
+            com.append(meas.com)
+            cmd.append(pattern.sample(i).com)
+        if renderer is not None and i % every == 0:
+            renderer.update_scene(r.sim.data, camera=cam)
+            imgs.append(renderer.render().copy())
+
+    check = None if on_check is None else (lambda r, status: on_check(r.sim))
     try:
-        for i in range(int(round(duration / sim.dt))):
-            meas = sim.measure()
-            if i % 10 == 0:
-                t.append(sim.time)
-                com.append(meas.com)
-                cmd.append(pattern.sample(sim.tick).com)
-            if renderer is not None and i % every == 0:
-                renderer.update_scene(sim.data, camera=cam)
-                imgs.append(renderer.render().copy())
-            theta, _ = ctrl.step(meas, pattern.sample(sim.tick), pattern.sample(sim.tick + 1))
-            sim.step(theta)
-            if fell_at is None and i % 10 == 9 and fallen(spec, sim.model, sim.data, z0):
-                fell_at = sim.time
-            if fell_at is not None and sim.time > fell_at + 1.0:
-                break
-    except SimulationUnstable:
-        fell_at = fell_at or sim.time
-    if renderer is not None:
-        renderer.close()
+        res = ro.run(duration, on_tick=record, on_check=check, after_fall=1.0)
+    finally:
+        if renderer is not None:
+            renderer.close()
+    fell_at = res.time_of_fall if res.fell else None
     com, cmd = np.array(com), np.array(cmd)
     err = np.linalg.norm(com - cmd, axis=1)
     upto = err if fell_at is None else err[np.array(t) < fell_at]
@@ -140,10 +152,12 @@ def write_mp4(frames: list, path: Path) -> bool:
     return True
 
 
-def reproduce(out: Path, which=("stand", "walk"), seed: int = 1, video: bool = True) -> dict:
-    from .env import _cached_pattern
-
+def reproduce(out: Path = DEFAULT_OUT, which=("stand", "walk"), seed: int = 1, video: bool = True,
+              strips: bool = True) -> dict:
+    """Run, plot and write the simulations ``which`` into ``out``; returns the report
+    (what ``paper_runs.json`` holds).  Frames are rendered only for videos or strips."""
     spec = hoap1()
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report = {}
     settings = {
@@ -153,45 +167,64 @@ def reproduce(out: Path, which=("stand", "walk"), seed: int = 1, video: bool = T
                  "fig7_walk_strip.png", "Walking under random impulses (cf. the paper's Fig. 8)"),
     }
     for name in which:
-        pattern = _cached_pattern(spec, name)
+        pattern = named_pattern(spec, name)
         duration, cfg, fig, strip_name, title = settings[name]
         duration = duration or round(pattern.duration + 1.0, 3)
         pushes = _pushes(spec, pattern, duration, cfg, seed)
         runs = {}
         for ctrl in ("cog_jacobian", "open_loop"):
             t0 = time.perf_counter()
-            runs[ctrl] = run(spec, pattern, ctrl, duration, pushes, frames=True)
+            runs[ctrl] = run(spec, pattern, ctrl, duration, pushes, frames=video or strips)
             r = runs[ctrl]
             print(f"{name:5s} {ctrl:13s} fell_at={r['fell_at']} COG rms {1000 * r['com_rms']:.2f} mm, "
                   f"max {1000 * r['com_max']:.2f} mm ({time.perf_counter() - t0:.1f} s)", flush=True)
             if video:
                 write_mp4(r["frames"], out / f"{name}_{ctrl}.mp4")
         plot_loci(runs, pushes, out / fig, title)
-        r = runs["cog_jacobian"]
-        strip(r["frames"], [k / FPS for k in range(len(r["frames"]))], out / strip_name, pushes)
+        if strips:
+            r = runs["cog_jacobian"]
+            strip(r["frames"], [k / FPS for k in range(len(r["frames"]))], out / strip_name, pushes)
         report[name] = {
             "pushes": [rec.as_dict() for _, rec in pushes],
             "runs": {c: {"fell_at": v["fell_at"], "com_rms_m": v["com_rms"], "com_max_m": v["com_max"]}
                      for c, v in runs.items()},
         }
-    path = out / "paper_runs.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(report, indent=1))
-    os.replace(tmp, path)
+    atomic_write(out / "paper_runs.json", json.dumps(report, indent=1))
     return report
+
+
+def copy_to_docs(out: Path, docs: Path = Path("docs")) -> list[Path]:
+    """Copy the files of :data:`DOCS_FILES` that ``out`` holds into ``docs`` (each
+    written atomically); returns the copies."""
+    docs.mkdir(parents=True, exist_ok=True)
+    copied = []
+    for name in DOCS_FILES:
+        src = Path(out) / name
+        if src.is_file():
+            tmp = docs / f".{name}.tmp"
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, docs / name)
+            copied.append(docs / name)
+    return copied
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", type=Path, default=Path("docs"), help="output folder (default docs/)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT}/)")
+    ap.add_argument("--docs", action="store_true", help="copy the figures, videos and numbers into docs/")
     ap.add_argument("--only", choices=("stand", "walk"), help="only one of the two simulations")
     ap.add_argument("--seed", type=int, default=1, help="push seed (default 1)")
     ap.add_argument("--no-video", action="store_true", help="skip the MP4 files")
+    ap.add_argument("--no-strips", action="store_true", help="skip the snapshot strips (no frames rendered "
+                    "without videos either)")
     args = ap.parse_args(argv)
     which = (args.only,) if args.only else ("stand", "walk")
     t0 = time.perf_counter()
-    reproduce(args.out, which, args.seed, not args.no_video)
+    reproduce(args.out, which, args.seed, not args.no_video, not args.no_strips)
     print(f"done in {time.perf_counter() - t0:.0f} s; files in {args.out}/")
+    if args.docs:
+        copied = copy_to_docs(args.out)
+        print(f"copied {len(copied)} files into docs/: {', '.join(p.name for p in copied)}")
 
 
 if __name__ == "__main__":

@@ -6,18 +6,16 @@ from pathlib import Path
 
 import numpy as np
 
+from .benchmark.report import display_name
 from .fileio import atomic_file
 
-__all__ = ["plot_fall_rates", "plot_envelope", "save_figure"]
+__all__ = ["plot_fall_rates", "plot_envelope", "save_figure", "short_name"]
 
 
 def short_name(controller: str) -> str:
-    """``ppo:agents/pretrained/NAME/model.zip`` -> ``ppo:NAME``; names stay as they are."""
-    algo, sep, path = controller.partition(":")
-    if not sep:
-        return controller
-    p = Path(path)
-    return f"{algo}:{p.parent.name if p.name == 'model.zip' else p.stem}"
+    """``ppo:agents/pretrained/NAME/model.zip`` -> ``ppo:NAME``; names stay as they are
+    (the tables' :func:`balance_env.benchmark.report.display_name`)."""
+    return display_name(controller)
 
 
 def _plt():

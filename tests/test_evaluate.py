@@ -1,4 +1,5 @@
-"""Issue 6: benchmark suites, statistics, evaluate.py's reliability."""
+"""Issue 6: benchmark suites, statistics, evaluate.py's reliability (issue 11's input checks:
+test_evaluate_inputs.py)."""
 
 import json
 import math
@@ -14,6 +15,7 @@ from scipy.stats import binomtest
 
 from balance_env.benchmark import (
     SUITES,
+    bundled_controllers,
     critical_level,
     make_suite,
     markdown_table,
@@ -173,12 +175,10 @@ def test_ray_backend_gives_the_same_summary(tmp_path):
 
 
 def test_bundled_agents_load_and_run():
-    """Every agent under agents/pretrained/ loads (model + normalisation + config) and
-    runs one benchmark episode of its own pattern through evaluate's runner."""
-    import evaluate
-
-    stand = evaluate.bundled_agents("stand-levels")
-    walk = evaluate.bundled_agents("walk-levels")
+    """Every bundled agent loads (model + normalisation + config) and runs one benchmark
+    episode of its own pattern through the benchmark's runner."""
+    stand = bundled_controllers("stand-levels")
+    walk = bundled_controllers("walk-levels")
     assert stand and walk, "the repository bundles trained agents"
     sc_stand = make_suite("stand-levels", 1, seed=0)[0]
     for agent in stand:

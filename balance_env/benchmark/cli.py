@@ -1,0 +1,263 @@
+"""Fall rates and push-recovery envelopes of every controller on identical, seeded
+push benchmarks (``balance-evaluate``, ``python evaluate.py``).
+
+Each suite is a deterministic scenario list made from ``--seed`` (see
+``balance_env.benchmark``); every controller runs on that same list, and its SHA-256 is
+stored with the results.  For each suite, under ``--out/<suite>/``:
+
+  manifest.json    the suite, seed, scenario list and its hash, the code's hash, the
+                   versions of python, mujoco, numpy, numba, torch and SB3
+  episodes.jsonl   one line per (controller, scenario): fallen, time of fall, max COG
+                   error, min ZMP margin, peak joint torque (appended and fsync'ed
+                   line by line: an interrupted run loses nothing already written)
+  summary.json     fall rate per controller and level with a 95 % Wilson interval,
+                   critical level (fall rate crossing 50 %), written atomically
+  summary.md       the Markdown table that is also printed
+  fall_rate.png / envelope.png
+
+With no arguments: the standard comparison (stand-levels and walk-levels, 4 episodes
+per level) of open_loop, cog_jacobian and the bundled agents that were trained on the
+suite's pattern.  ``--resume`` continues a folder of the same scenario list, code and
+library versions (a torn last line is discarded; any other bad line is an error).
+Ctrl-C (SIGINT, also when started in the background) stops the run; the episodes
+written so far are kept.
+
+Examples:
+  python evaluate.py
+  python evaluate.py --suite envelope --controllers open_loop,cog_jacobian --workers 2
+  python evaluate.py --suite stand-levels --episodes 20 --resume
+  python evaluate.py --controllers cog_jacobian,ppo:stand_residual_ppo
+  python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
+      --agent-env-kwargs '{"pattern": "stand"}'
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import signal
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from ..env import ACTION_MODES
+from ..errors import BalanceEnvError, BalanceEnvValueError
+from ..fileio import atomic_write
+from .report import report
+from .runner import bundled_controllers, check_controller, envelope_search, is_agent, run_episode
+from .stats import summarize
+from .store import ResultsFolder, make_manifest
+from .suites import SUITES, Scenario, make_suite, scenario_hash
+
+__all__ = ["DEFAULT_SUITES", "main", "build_parser", "run_suites"]
+
+DEFAULT_SUITES = "stand-levels,walk-levels"
+
+
+def _task(args):
+    controller, scenario_dict, envelope, agent_options = args
+    sc = Scenario.from_dict(scenario_dict)
+    res = (envelope_search(controller, sc, **agent_options) if envelope
+           else run_episode(controller, sc, **agent_options))
+    return controller, scenario_dict["index"], res
+
+
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the main process (which then stops the pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _map(tasks: list, workers: int, backend: str) -> Iterator:
+    """Results in task order, as they become available."""
+    if backend == "ray":
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        remote = ray.remote(_task)
+        refs = [remote.remote(t) for t in tasks]
+        for ref in refs:
+            yield ray.get(ref)
+        return
+    if workers <= 1:
+        for t in tasks:
+            yield _task(t)
+        return
+    import multiprocessing as mp
+
+    # fork where the platform has it: workers start in milliseconds instead of re-importing
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    with ctx.Pool(workers, initializer=_ignore_sigint) as pool:
+        yield from pool.imap(_task, tasks, chunksize=1)
+
+
+def _progress(total: int, initial: int, desc: str, enabled: bool):
+    if enabled and importlib.util.find_spec("tqdm") is not None:
+        from tqdm import tqdm
+
+        return tqdm(total=total, initial=initial, desc=desc, unit="ep", file=sys.stderr)
+    return None
+
+
+def _split(text: str, what: str) -> list[str]:
+    items = [x.strip() for x in text.split(",")]
+    if not any(items):
+        raise BalanceEnvValueError(f"--{what} is empty; give a comma-separated list")
+    if not all(items):
+        raise BalanceEnvValueError(f"--{what} {text!r} has an empty item")
+    dup = sorted({x for x in items if items.count(x) > 1})
+    if dup:
+        raise BalanceEnvValueError(f"--{what} names {', '.join(dup)} more than once: every episode would be run and "
+                                   "counted twice")
+    return items
+
+
+def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict:
+    if action_mode is not None and action_mode not in ACTION_MODES:
+        raise BalanceEnvValueError(f"--agent-action-mode {action_mode!r}; allowed: {', '.join(ACTION_MODES)}")
+    env_kwargs = None
+    if env_kwargs_json is not None:
+        try:
+            env_kwargs = json.loads(env_kwargs_json)
+        except json.JSONDecodeError as exc:
+            raise BalanceEnvValueError(f"--agent-env-kwargs is not JSON ({exc.msg}): {env_kwargs_json!r}") from exc
+        if not isinstance(env_kwargs, dict):
+            raise BalanceEnvValueError(f"--agent-env-kwargs must be a JSON object of BalanceEnv arguments, got "
+                                       f"{env_kwargs_json!r}")
+    return {"action_mode": action_mode, "env_kwargs": env_kwargs}
+
+
+def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: int, episodes: int, workers: int,
+             backend: str, plots: bool, progress: bool, agent_options: dict) -> dict:
+    scenarios, h = folder.scenarios, folder.manifest["scenario_hash"]
+    done = list(folder.records)
+    have = {(r["controller"], r["index"]) for r in done}
+    envelope = suite == "envelope"
+    opts = {k: v for k, v in agent_options.items() if v is not None}
+    tasks = [(c, s.as_dict(), envelope, opts if is_agent(c) else {})
+             for c in controllers for s in scenarios if (c, s.index) not in have]
+    by_index = {s.index: s for s in scenarios}
+    t0 = time.perf_counter()
+    n_have = sum(1 for c, _ in have if c in controllers)
+    bar = _progress(len(tasks) + n_have, n_have, suite, progress)
+    with folder.append() as f:
+        for controller, index, res in _map(tasks, workers, backend):
+            sc = by_index[index]
+            rec = {"scenario_hash": h, "suite": suite, "controller": controller, "index": index,
+                   "level": sc.level, "pattern": sc.pattern, "pushes": list(sc.pushes), **res}
+            folder.write_record(f, rec)
+            done.append(rec)
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    summary = summarize([r for r in done if r["controller"] in controllers], h)
+    summary["controllers"] = {c: summary["controllers"][c] for c in controllers if c in summary["controllers"]}
+    summary.update(suite=suite, seed=seed, episodes=episodes, wall_s=time.perf_counter() - t0)
+    text = report(summary, suite, seed, h, folder.folder, plots)
+    atomic_write(folder.folder / "summary.json", json.dumps(summary, indent=1))
+    atomic_write(folder.folder / "summary.md", text)
+    if plots:
+        from ..plots import plot_envelope, plot_fall_rates
+
+        png = folder.folder / ("envelope.png" if envelope else "fall_rate.png")
+        (plot_envelope if envelope else plot_fall_rates)(summary, png)
+    print(f"\n{text}", flush=True)
+    return summary
+
+
+def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int, seed: int, out: Path,
+               workers: int = 1, resume: bool = False, backend: str = "process", plots: bool = False,
+               progress: bool = False, agent_options: dict | None = None) -> dict[str, dict]:
+    """Run every suite with its controllers; every folder is checked before anything runs.
+
+    ``controllers`` maps each suite to its controller list.  Returns the summaries."""
+    agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
+    folders = []
+    for s in suites:
+        scenarios = make_suite(s, episodes, seed)
+        manifest = make_manifest(s, seed, episodes, scenarios, scenario_hash(scenarios), agent_options)
+        folder = ResultsFolder(Path(out) / s, manifest, scenarios)
+        folder.open(resume)
+        folders.append((s, folder))
+    return {s: _run_one(folder, s, controllers[s], seed, episodes, workers, backend, plots, progress, agent_options)
+            for s, folder in folders}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="evaluate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--suite", default=DEFAULT_SUITES, help=f"comma-separated suites (default {DEFAULT_SUITES})")
+    ap.add_argument("--controllers", default=None,
+                    help="comma-separated: open_loop, cog_jacobian, legs_only, ankles_only, cog_jacobian_clamped, "
+                         "cog_jacobian_world, cog_jacobian_guarded, joint_residual, ppo:PATH, sac:PATH, ppo:NAME "
+                         "(a bundled agent) (default: open_loop, cog_jacobian and the bundled agents)")
+    ap.add_argument("--episodes", type=int, default=4, help="episodes per level (level suites) or in all (default 4)")
+    ap.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                    help="parallel worker processes (default: 2, or 1 on a single core); results do not depend on it")
+    ap.add_argument("--backend", choices=("process", "ray"), default="process", help="process pool or a Ray cluster")
+    ap.add_argument("--resume", action="store_true", help="continue an interrupted run: done episodes are skipped")
+    ap.add_argument("--agent-action-mode", default=None, metavar="MODE",
+                    help=f"action mode of agents saved without this project's config.yml (e.g. trained by "
+                         f"rl-baselines3-zoo): one of {', '.join(ACTION_MODES)}")
+    ap.add_argument("--agent-env-kwargs", default=None, metavar="JSON",
+                    help="BalanceEnv arguments of such agents, a JSON object (e.g. '{\"residual_scale\": 5e-5}')")
+    ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    return ap
+
+
+def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
+    suites = _split(args.suite, "suite")
+    for s in suites:
+        if s not in SUITES:
+            raise BalanceEnvValueError(f"unknown suite {s!r}; suites are: {', '.join(SUITES)}")
+    if args.episodes < 1:
+        raise BalanceEnvValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.workers < 1:
+        raise BalanceEnvValueError(f"--workers must be >= 1, got {args.workers}")
+    agent_options = _agent_options(args.agent_action_mode, args.agent_env_kwargs)
+    if args.controllers is None:
+        per_suite = {s: ["open_loop", "cog_jacobian", *bundled_controllers(s)] for s in suites}
+    else:
+        given = _split(args.controllers, "controllers")
+        per_suite = {s: given for s in suites}
+    for c in dict.fromkeys(c for cs in per_suite.values() for c in cs):
+        check_controller(c, agent_options["action_mode"])
+    if any(v is not None for v in agent_options.values()) and not any(
+            is_agent(c) for cs in per_suite.values() for c in cs):
+        raise BalanceEnvValueError("--agent-action-mode/--agent-env-kwargs apply to agents, but no ALGO:PATH "
+                                   "controller is given")
+    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise BalanceEnvValueError("--backend ray needs Ray: pip install 'balance_env[ray]'")
+    if not args.no_plots and importlib.util.find_spec("matplotlib") is None:
+        raise BalanceEnvValueError("the plots need matplotlib (pip install 'balance_env[plots]'), or pass --no-plots")
+    return suites, per_suite, agent_options
+
+
+def main(argv=None) -> int:
+    """The command line; returns the exit status (2: bad input, 130: interrupted)."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:  # started in the background: Ctrl-C/kill -INT must work
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        suites, per_suite, agent_options = _prepare(args)
+        run_suites(suites, per_suite, args.episodes, args.seed, args.out, args.workers, args.resume,
+                   args.backend, not args.no_plots, not args.quiet, agent_options)
+    except BalanceEnvError as exc:
+        print(f"{ap.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted: the episodes written so far are kept; rerun with --resume to continue", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,225 @@
+"""A suite's results folder: ``manifest.json`` and ``episodes.jsonl``, read strictly.
+
+The manifest names the suite, seed, scenario list and its SHA-256, the hash of the code
+that decides results (:func:`code_hash`), the versions of the libraries that do
+(:func:`library_versions`) and the agent options of the run; ``--resume`` continues a
+folder only when all of them agree.  Every line of ``episodes.jsonl`` is checked
+(:func:`read_records`): it must be one JSON record of this scenario list, of a scenario
+index in it and matching it, and no (controller, index) pair may appear twice; anything
+else is an error naming the file and the line.  Only a torn *last* line (no final
+newline, as a kill mid-write leaves it) is discarded, when the file is next appended to.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import json
+import os
+import platform
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from ..errors import BalanceEnvFileError, BalanceEnvValueError
+from ..fileio import atomic_write
+from .suites import Scenario
+
+__all__ = [
+    "PRESENTATION_ONLY", "VERSIONED", "code_hash", "library_versions", "make_manifest", "ResultsFolder",
+    "read_records",
+]
+
+#: Package files that only draw or write up results: they do not enter :func:`code_hash`.
+PRESENTATION_ONLY = frozenset({"plots.py", "paper.py", "render.py", "benchmark/report.py"})
+#: Distributions whose versions ``manifest.json`` records (``python`` too).
+VERSIONED = ("mujoco", "numpy", "numba", "torch", "stable-baselines3")
+_COMMON_KEYS = ("scenario_hash", "suite", "controller", "index", "level", "pattern", "pushes", "fallen")
+_EPISODE_KEYS = ("time_of_fall", "sim_unstable", "max_com_error", "min_zmp_margin", "peak_joint_torque")
+_ENVELOPE_KEYS = ("critical_impulse", "direction", "evaluations")
+
+
+def code_hash() -> str:
+    """Hash of the package's sources and assets that decide results (every ``*.py``
+    under ``balance_env/`` but :data:`PRESENTATION_ONLY`, and the MJCF assets):
+    results from other code are stale."""
+    root = Path(__file__).resolve().parents[1]
+    files = [p for p in root.rglob("*.py") if p.relative_to(root).as_posix() not in PRESENTATION_ONLY
+             and "__pycache__" not in p.parts]
+    h = hashlib.sha256()
+    for p in sorted(files + list(root.glob("assets/*.xml"))):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def library_versions() -> dict[str, str | None]:
+    """Python's version and those of :data:`VERSIONED` (``None``: not installed)."""
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for dist in VERSIONED:
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = None
+    return out
+
+
+def make_manifest(suite: str, seed: int, episodes: int, scenarios: Sequence[Scenario], scenario_list_hash: str,
+                  agent_options: dict | None = None) -> dict:
+    """The manifest of a run (what must agree for ``--resume`` to continue it)."""
+    return {"suite": suite, "seed": seed, "episodes": episodes, "scenario_hash": scenario_list_hash,
+            "code": code_hash(), "versions": library_versions(),
+            "agent_options": dict(agent_options or {"action_mode": None, "env_kwargs": None}),
+            "scenarios": [s.as_dict() for s in scenarios]}
+
+
+def _where(path: Path, line: int) -> str:
+    return f"{path}, line {line}"
+
+
+def _check_record(rec: Any, where: str, scenarios: dict[int, Scenario], h: str) -> dict:
+    if not isinstance(rec, dict):
+        raise BalanceEnvValueError(f"{where}: expected a JSON object (one episode record), got "
+                                   f"{type(rec).__name__}")
+    envelope = "critical_impulse" in rec
+    missing = [k for k in (*_COMMON_KEYS, *(_ENVELOPE_KEYS if envelope else _EPISODE_KEYS)) if k not in rec]
+    if missing:
+        raise BalanceEnvValueError(f"{where}: not an episode record, missing {missing}")
+    if rec["scenario_hash"] != h:
+        raise BalanceEnvValueError(f"{where} holds results of another scenario list ({str(rec['scenario_hash'])[:12]}"
+                                   f" vs {h[:12]}); refusing to mix them: use another --out")
+    idx = rec["index"]
+    if not isinstance(rec["controller"], str) or not isinstance(idx, int) or isinstance(idx, bool) \
+            or not isinstance(rec["fallen"], bool):
+        raise BalanceEnvValueError(f"{where}: 'controller' must be a string, 'index' an integer and 'fallen' a "
+                                   f"boolean, got {rec['controller']!r}, {idx!r}, {rec['fallen']!r}")
+    sc = scenarios.get(idx)
+    if sc is None:
+        raise BalanceEnvValueError(f"{where}: scenario index {idx} is not in the scenario list (0 to "
+                                   f"{len(scenarios) - 1}); remove the line or use another --out")
+    if (rec["suite"], rec["level"], rec["pattern"], rec["pushes"]) != (sc.suite, sc.level, sc.pattern,
+                                                                       [dict(p) for p in sc.pushes]):
+        raise BalanceEnvValueError(f"{where}: the record's suite/level/pattern/pushes do not match scenario {idx}")
+    return rec
+
+
+def read_records(path: Path, scenarios: Sequence[Scenario], scenario_list_hash: str) -> tuple[list[dict], int]:
+    """The records of an episodes file and the length in bytes of its complete lines
+    (a torn last line, without its newline, is left out).  Raises
+    :class:`~balance_env.errors.BalanceEnvValueError` naming the file and line for a
+    line that is not UTF-8, not JSON, not a record of this scenario list, or that
+    repeats an earlier line's (controller, index)."""
+    path = Path(path)
+    if not path.exists():
+        return [], 0
+    data = path.read_bytes()
+    keep = len(data) if not data or data.endswith(b"\n") else data.rfind(b"\n") + 1
+    by_index = {s.index: s for s in scenarios}
+    out: list[dict] = []
+    seen: dict[tuple[str, int], int] = {}
+    for n, raw in enumerate(data[:keep].split(b"\n")[:-1], start=1):
+        if not raw.strip():
+            continue
+        where = _where(path, n)
+        try:
+            rec = json.loads(raw.decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise BalanceEnvValueError(f"{where}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
+        except json.JSONDecodeError as exc:
+            raise BalanceEnvValueError(f"{where}: not JSON ({exc.msg}, column {exc.colno}): {raw[:60]!r}") from exc
+        rec = _check_record(rec, where, by_index, scenario_list_hash)
+        key = (rec["controller"], rec["index"])
+        if key in seen:
+            raise BalanceEnvValueError(f"{where} repeats controller {key[0]!r}, index {key[1]} of line {seen[key]}: "
+                                       "it would be counted twice; remove one of the two lines")
+        seen[key] = n
+        out.append(rec)
+    return out, keep
+
+
+class ResultsFolder:
+    """``folder`` for one suite's run: :meth:`open` checks it (no writes), :meth:`append`
+    writes the manifest if new and opens the episodes file for fsync'ed appends."""
+
+    def __init__(self, folder: Path | str, manifest: dict, scenarios: Sequence[Scenario]):
+        self.folder = Path(folder)
+        self.manifest, self.scenarios = manifest, list(scenarios)
+        self.manifest_path = self.folder / "manifest.json"
+        self.episodes_path = self.folder / "episodes.jsonl"
+        self.records: list[dict] = []
+        self._keep = 0
+        self._new = True
+
+    def _read_manifest(self) -> dict:
+        p = self.manifest_path
+        try:
+            old = json.loads(p.read_text(encoding="utf-8"))
+        except UnicodeDecodeError as exc:
+            raise BalanceEnvValueError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
+        except json.JSONDecodeError as exc:
+            raise BalanceEnvValueError(f"{p}, line {exc.lineno}: not JSON ({exc.msg}); the folder's manifest is "
+                                       "broken: use another --out") from exc
+        except OSError as exc:
+            raise BalanceEnvFileError(f"{p} cannot be read: {exc}") from exc
+        missing = [k for k in ("scenario_hash", "code") if not isinstance(old, dict) or k not in old]
+        if missing:
+            raise BalanceEnvValueError(f"{p} is not a benchmark manifest (missing {missing}): use another --out")
+        return old
+
+    def open(self, resume: bool) -> list[dict]:
+        """Check the folder against the manifest; the records already there (``resume``)."""
+        d, new = self.folder, self.manifest
+        if d.exists() and not d.is_dir():
+            raise BalanceEnvFileError(f"{d} exists and is not a folder")
+        if self.manifest_path.exists():
+            old = self._read_manifest()
+            if not resume:
+                raise BalanceEnvValueError(f"{d} already holds results; pass --resume to continue them or choose "
+                                           "another --out")
+            if old["scenario_hash"] != new["scenario_hash"]:
+                raise BalanceEnvValueError(
+                    f"{d} holds another scenario list (hash {str(old['scenario_hash'])[:12]}, this run "
+                    f"{new['scenario_hash'][:12]}: suite/seed/episodes differ); refusing to compare: use another --out")
+            if old["code"] != new["code"]:
+                raise BalanceEnvValueError(f"{d} was produced by other code ({old['code']} vs {new['code']}); its "
+                                           "results would be stale: use another --out")
+            if old.get("versions") != new["versions"]:
+                raise BalanceEnvValueError(f"{d} was produced with other library versions "
+                                           f"({_version_diff(old.get('versions'), new['versions'])}); refusing to "
+                                           "mix them: use another --out")
+            if old.get("agent_options") != new["agent_options"]:
+                raise BalanceEnvValueError(f"{d} was produced with agent options {old.get('agent_options')}, this run "
+                                           f"has {new['agent_options']}: use another --out")
+            self._new = False
+        elif self.episodes_path.exists():
+            raise BalanceEnvFileError(f"{self.episodes_path} exists but {self.manifest_path.name} does not: results "
+                                      "of unknown origin; refusing to append to them: use another --out")
+        if resume:
+            self.records, self._keep = read_records(self.episodes_path, self.scenarios, new["scenario_hash"])
+        return self.records
+
+    def append(self) -> IO[str]:
+        """The episodes file opened for appending (the manifest written first if new, a
+        torn last line cut off)."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        if self._new:
+            atomic_write(self.manifest_path, json.dumps(self.manifest, indent=1))
+            self._new = False
+        if self.episodes_path.exists() and self.episodes_path.stat().st_size != self._keep:
+            with open(self.episodes_path, "r+b") as f:
+                f.truncate(self._keep)
+        return open(self.episodes_path, "a", encoding="utf-8")
+
+    @staticmethod
+    def write_record(f: IO[str], rec: dict) -> None:
+        """One record as one line, flushed and fsync'ed."""
+        f.write(json.dumps(rec) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _version_diff(old: dict | None, new: dict) -> str:
+    if not isinstance(old, dict):
+        return "the manifest records none"
+    return ", ".join(f"{k} {old.get(k)} vs {new.get(k)} now" for k in sorted(set(old) | set(new))
+                     if old.get(k) != new.get(k))
