@@ -15,7 +15,7 @@ from balance_env.kinematics import (
 
 def _random_qpos(spec, model, rng):
     q = model.qpos0.copy()
-    fq = model.jnt_qposadr[model.body_jntadr[spec.trunk_body_id]]
+    fq = spec.free_qpos_adr
     q[fq: fq + 3] = rng.uniform(-0.5, 0.5, 3)
     quat = rng.normal(size=4)
     q[fq + 3: fq + 7] = quat / np.linalg.norm(quat)  # any base pose: J_G must not care
@@ -84,7 +84,7 @@ def test_free_joint_columns_cancel(robot, request):
     model = spec.make_model()
     data = mujoco.MjData(model)
     rng = np.random.default_rng(3)
-    fd = model.jnt_dofadr[model.body_jntadr[spec.trunk_body_id]]
+    fd = spec.free_dof_adr
     for _ in range(20):
         data.qpos[:] = _random_qpos(spec, model, rng)
         forward_kinematics(model, data)

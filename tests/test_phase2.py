@@ -14,7 +14,7 @@ def _feet_now(spec, theta):
     m = spec.make_model()
     d = mujoco.MjData(m)
     d.qpos[:] = spec.stand_qpos
-    fq = m.jnt_qposadr[m.body_jntadr[spec.trunk_body_id]]
+    fq = spec.free_qpos_adr
     d.qpos[fq: fq + 7] = [0, 0, 0, 1, 0, 0, 0]
     d.qpos[spec.qpos_adr] = theta
     forward_kinematics(m, d)

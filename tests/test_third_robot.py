@@ -163,3 +163,20 @@ def test_a_trunk_without_free_joint_or_a_foot_without_sole_is_refused():
         from_mjcf(STRIDER_XML, trunk="torso", feet=FEET)
     with pytest.raises(RobotSpecError, match="'ankle_link_right' has no box geom for a sole"):
         from_mjcf(STRIDER_XML, trunk="pelvis", feet=("ankle_link_right", "foot_left"))
+
+
+def test_a_torque_motor_is_replaced_keeping_its_limit_and_two_actuators_are_refused(tmp_path):
+    text = STRIDER_XML.read_text()
+    knee = '<position class="leg_servo" name="knee_right" joint="knee_right" ctrlrange="-0.1 2.5"/>'
+    assert knee in text
+    p = tmp_path / "motor.xml"
+    p.write_text(text.replace(knee, '<motor name="knee_right" joint="knee_right" gear="2" forcerange="-7 7"/>'))
+    s = from_mjcf(p, trunk="pelvis", feet=FEET)
+    m, a = s.template, s.actuator_ids[s.joint_index(["knee_right"])[0]]
+    assert m.actuator(a).name == "knee_right" and is_position_servo(m, a)
+    assert m.actuator_gear[a, 0] == 1.0 and m.actuator_gainprm[a, 0] == DEFAULT_SERVO["kp"]
+    np.testing.assert_array_equal(m.actuator_forcerange[a], [-7.0, 7.0])
+    np.testing.assert_allclose(m.actuator_ctrlrange[a], [-0.1, 2.5])
+    p.write_text(text.replace(knee, knee + '<motor name="knee_right_2" joint="knee_right"/>'))
+    with pytest.raises(RobotSpecError, match="joint 'knee_right' has 2 actuators"):
+        from_mjcf(p, trunk="pelvis", feet=FEET)
