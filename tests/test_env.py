@@ -14,7 +14,8 @@ import balance_env
 from balance_env.controllers import make_controller
 from balance_env.env import ACTION_MODES, BalanceEnv
 from balance_env.pattern import standing_pattern
-from balance_env.sim import Simulation
+from balance_env.rollout import Rollout
+from balance_env.sim import Push, Simulation
 
 STAND = "balance_env:balance_env/HOAP1Stand-v0"
 BALANCER_MODES = [m for m in ACTION_MODES if m != "joint_residual"]
@@ -73,21 +74,15 @@ def test_zero_action_is_the_pure_method_bit_for_bit(spec):
             _, _, term, trunc, info = env.step(zero)
             coms.append(info["com"])
         trajectories[mode] = (np.array(coms), env.sim.data.qpos.copy())
-    # by hand: the same balancer, no env, no agent
-    pattern = standing_pattern(spec)
+    # by hand: the same balancer in the one closed loop, no env, no agent
     sim = Simulation(spec)
-    ctrl = make_controller("cog_jacobian", spec)
-    ctrl.reset(sim.measure(), pattern.sample(0))
-    from balance_env.sim import Push
-
+    ro = Rollout(sim, make_controller("cog_jacobian", spec), standing_pattern(spec))
+    ro.reset()
     sim.schedule_push(Push(0.0, (0.6, 0.2, 0.0), 0.05))
     coms = []
     for _ in range(n_steps):
-        for _ in range(10):
-            m = sim.measure()
-            theta, _ = ctrl.step(m, pattern.sample(sim.tick), pattern.sample(sim.tick + 1))
-            sim.step(theta)
-        coms.append(sim.measure().com)
+        status = ro.advance(10)
+        coms.append(status.meas.com)
     ref = (np.array(coms), sim.data.qpos.copy())
     for mode, (c, q) in trajectories.items():
         assert np.array_equal(c, ref[0]), mode
@@ -102,8 +97,6 @@ def test_joint_residual_zero_action_is_open_loop(spec):
     for _ in range(50):
         _, _, _, _, info = env.step(np.zeros(env.action_space.shape))
     sim = Simulation(spec)
-    from balance_env.sim import Push
-
     sim.schedule_push(Push(0.0, (1.0, 0.0, 0.0), 0.05))
     for _ in range(500):
         sim.step(spec.stand_joint_angles)
@@ -213,7 +206,7 @@ def test_exact_push_is_survived_and_momentum_balances(spec):
     ground = np.zeros(3)
     for _ in range(50):
         env.step(np.zeros(3))
-        ground += sim.data.qfrc_constraint[0:3] * sim.dt  # of the step just taken
+        ground += sim.data.qfrc_constraint[spec.free_dof_adr:spec.free_dof_adr + 3] * sim.dt  # of the step just taken
     v1 = sim.measure().com_vel
     dp = spec.total_mass * (v1 - v0)
     gravity = spec.total_mass * np.array([0.0, 0.0, -9.81]) * 50 * sim.dt
@@ -232,9 +225,8 @@ def test_push_on_a_free_floating_body_changes_its_velocity_by_j_over_m(spec):
     model.opt.gravity[:] = 0.0
     sim = Simulation(spec, model)
     q = spec.stand_qpos.copy()
-    q[2] += 0.5  # in the air
+    q[spec.free_qpos_adr + 2] += 0.5  # in the air
     sim.reset(q)
-    from balance_env.sim import Push
 
     v0 = sim.measure().com_vel.copy()
     sim.schedule_push(Push(0.0, (0.3, -0.2, 0.1), 0.05))
