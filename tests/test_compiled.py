@@ -5,12 +5,16 @@ compiled; each is checked here against a plain NumPy/SciPy/MuJoCo computation of
 same quantity, so that a speed-up can never silently change what is computed.
 """
 
+import ast
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
+import balance_env._jit as jit
 from balance_env.kinematics import rotation_error
 from balance_env.pattern import Pattern
 from balance_env.phase1 import PendulumGains, ReferentialCOG
@@ -249,3 +253,15 @@ def test_kernel_cache_is_dropped_when_any_kernel_module_changes(tmp_path, monkey
     monkeypatch.setattr(_jit, "sources_fingerprint", lambda: "edited")  # e.g. wls.py changed
     assert _jit.check_cache(cache)
     assert not (cache / "wls.wls_kernel-1.py311.nbi").exists()
+
+
+def test_kernel_modules_list_every_module_with_compiled_functions():
+    # the cache fingerprint (balance_env._jit) must cover every module that defines a kernel
+    here = Path(jit.__file__).resolve().parent
+    with_kernels = set()
+    for path in here.rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        if any(isinstance(d, ast.Name) and d.id == "njit" for node in ast.walk(tree)
+               if isinstance(node, ast.FunctionDef) for d in node.decorator_list):
+            with_kernels.add(".".join(path.relative_to(here).with_suffix("").parts))
+    assert with_kernels | {"_jit"} == set(jit.KERNEL_MODULES)
