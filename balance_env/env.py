@@ -52,6 +52,7 @@ from .options import finite_vector, positive_int, real
 from .pattern import Pattern
 from .patterns import PATTERNS, named_pattern
 from .pushes import PushConfig, PushGenerator, PushRecord, scripted_push
+from .render import EnvRenderer
 from .rewards import REWARD_TERMS, Reward
 from .robot import RobotSpec, hoap1
 from .rollout import Rollout
@@ -145,6 +146,8 @@ class BalanceEnv(gym.Env):
                                        f"allowed: {self.metadata['render_modes']}")
         self.render_mode = render_mode
         self.width, self.height = positive_int(width, "width"), positive_int(height, "height")
+        # checks the size against the model's offscreen buffer, and for "human" the display, now
+        self._renderer = EnvRenderer(robot, render_mode, self.width, self.height) if render_mode else None
         fps = 1.0 / self.control_period
         self.metadata = {**type(self).metadata, "render_fps": round(fps) if abs(fps - round(fps)) < 1e-9 else fps}
 
@@ -154,9 +157,6 @@ class BalanceEnv(gym.Env):
         self.controller: Controller = make_controller(self.controller_name, robot)
         self.sim: Simulation | None = None
         self.rollout: Rollout | None = None
-        self._renderer = None
-        self._renderer_model = None
-        self._viewer = None
         self._rng_noise = np.random.default_rng(0)
         self._steps = 0
         self._fallen = False
@@ -353,45 +353,23 @@ class BalanceEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
     def render(self):
+        """The current frame (``"rgb_array"``: a ``(height, width, 3)`` uint8 array) or a
+        window update (``"human"``), with an overlay: the time, the controller and an arrow
+        for the push acting now."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
         if self.sim is None:
-            raise RuntimeError("call reset() before render()")
-        if self.render_mode == "rgb_array":
-            if self._renderer is None or self._renderer_model is not self.sim.model:
-                if self._renderer is not None:
-                    self._renderer.close()
-                self._renderer = mujoco.Renderer(self.sim.model, self.height, self.width)
-                self._renderer_model = self.sim.model
-            cam = self._camera()
-            self._renderer.update_scene(self.sim.data, camera=cam)
-            return self._renderer.render()
-        if self._viewer is None:
-            from mujoco import viewer
-
-            try:
-                self._viewer = viewer.launch_passive(self.sim.model, self.sim.data)
-            except Exception as exc:  # no display
-                raise RuntimeError(f"render_mode='human' needs a display: {exc}") from exc
-        self._viewer.sync()
-        return None
-
-    def _camera(self):
-        m = self.sim.model
-        cid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "track")
-        if cid >= 0:
-            return cid
-        cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        cam.trackbodyid = self.spec_robot.trunk_body_id
-        cam.distance, cam.azimuth, cam.elevation = 1.2, 135.0, -15.0
-        return cam
+            raise BalanceEnvRuntimeError("call reset() before render()")
+        if self._renderer is None:  # closed earlier: rendering again opens a new one
+            self._renderer = EnvRenderer(self.spec_robot, self.render_mode, self.width, self.height)
+        sim = self.sim
+        force = sim.data.xfrc_applied[self.spec_robot.trunk_body_id, :3]
+        overlay = {"time": sim.time, "controller": self.controller_name,
+                   "push": force.copy() if np.any(force) else None}
+        return self._renderer.render(sim.model, sim.data, overlay)
 
     def close(self):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None

@@ -124,3 +124,29 @@ def test_pushconfig_lists_from_json_still_work():
 def test_gym_make_refuses_bad_input_at_make():
     with pytest.raises(BalanceEnvValueError, match="width"):
         gym.make("balance_env:balance_env/HOAP1Stand-v0", width=-5, render_mode="rgb_array")
+
+
+def test_render_size_beyond_the_offscreen_buffer_fails_at_construction():
+    with pytest.raises(BalanceEnvValueError, match="width"):
+        BalanceEnv(pushes=None, render_mode="rgb_array", width=100000)
+
+
+def test_human_render_without_a_display_raises_instead_of_killing_the_process():
+    """Run in a child process with no display: the env must raise a BalanceEnvError (it
+    used to abort the whole process in GLFW)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("from balance_env.env import BalanceEnv\n"
+            "from balance_env.errors import BalanceEnvError\n"
+            "try:\n"
+            "    env = BalanceEnv(render_mode='human', pushes=None)\n"
+            "    env.reset(seed=0)\n"
+            "    env.step([0.0, 0.0, 0.0])\n"
+            "except BalanceEnvError as exc:\n"
+            "    print('refused:', exc)\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("refused: render_mode='human' needs a display"), out.stdout
