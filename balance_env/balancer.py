@@ -4,7 +4,10 @@
 :class:`RobotSpec`), separate from the simulated world, so the world may differ from
 what the controller believes (the paper's "modelization errors").  Each 1 ms tick it
 takes the measured state and two pattern samples (this tick's, for phase 1, and the
-next tick's, for phase 2) and returns ``ʳᵉᶠθ_{i+1}`` with a :class:`BalancerRecord`.
+next tick's, for phase 2) and returns ``ʳᵉᶠθ_{i+1}`` with a :class:`BalancerRecord`:
+it satisfies :class:`balance_env.controllers.Controller` (its one per-step keyword is
+``dx_residual``, the environment's residual action), so
+:class:`balance_env.rollout.Rollout` runs it like any other controller.
 
 Support foot rule (:attr:`balance_env.pattern.PatternSample.support_foot`): in single
 support, the supporting sole; in double support, the sole nearer the pattern's ZMP
