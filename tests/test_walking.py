@@ -1,9 +1,12 @@
 """The walking pattern generator (footsteps → ZMP preview control → IK) and its replay."""
 
+import mujoco
 import numpy as np
 import pytest
 
 from balance_env.controllers import make_controller
+from balance_env.ik import IKTargets, WholeBodyIK
+from balance_env.kinematics import forward_kinematics
 from balance_env.pattern import Pattern, standing_pattern
 from balance_env.support import edge_margin, support_polygon
 from balance_env.walking import (
@@ -238,3 +241,38 @@ def test_sole_centre_zmp_needs_the_ankle_rolls_past_their_margin(spec):
     far that HOAP-1's ankle rolls (±18°) come within 10° of their limits."""
     with pytest.raises(ValueError, match="ankle_roll"):
         walking_pattern(spec, zmp_inset=0.0)
+
+
+# ---------------------------------------------------------------- the shared whole-body IK
+@pytest.mark.parametrize("mode", ["walking", "standing"])
+def test_whole_body_ik_reaches_its_targets_from_a_perturbed_start(spec, mode):
+    # the one IK of the walk and the standing posture: soles, COG, trunk (and its height)
+    model = spec.make_model()
+    d = mujoco.MjData(model)
+    d.qpos[:] = spec.stand_qpos
+    forward_kinematics(model, d)
+    sids = list(spec.sole_site_ids)
+    b = spec.trunk_body_id
+    targets = IKTargets(d.site_xpos[sids] + [[0.01, 0.0, 0.0], [0.0, 0.0, 0.01]], d.site_xmat[sids].reshape(2, 3, 3),
+                        d.subtree_com[spec.root_body_id].copy() + [0.005, -0.003, -0.004],
+                        d.xmat[b].reshape(3, 3).copy(), float(d.xpos[b, 2]) - 0.004)
+    legs = np.array(sorted(spec.leg_joints[0] + spec.leg_joints[1]))
+    if mode == "walking":
+        ik = WholeBodyIK(spec, model, joints=legs, com_axes=3)
+    else:
+        targets = targets._replace(com=targets.com[:2])
+        ik = WholeBodyIK(spec, model, joints=None, com_axes=2, trunk_height=True,
+                         reference=spec.stand_joint_angles)
+    q = spec.stand_qpos.copy()
+    res = ik.solve(q, targets, tol=1e-9, max_iter=30)  # the walk's tolerance (m, rad)
+    assert res.error < 1e-9 and 1 < res.iterations < 30 and res.qpos is q
+    d.qpos[:] = q
+    forward_kinematics(model, d)
+    np.testing.assert_allclose(d.site_xpos[sids], targets.sole_pos, atol=1e-9)
+    np.testing.assert_allclose(d.subtree_com[spec.root_body_id][: len(targets.com)], targets.com, atol=1e-9)
+    np.testing.assert_allclose(d.xmat[b].reshape(3, 3), targets.trunk_rot, atol=1e-9)
+    if mode == "walking":  # the arms keep their angles
+        arms = spec.joint_group("arms")
+        np.testing.assert_array_equal(q[spec.qpos_adr[arms]], spec.stand_qpos[spec.qpos_adr[arms]])
+    else:
+        assert d.xpos[b, 2] == pytest.approx(targets.trunk_z, abs=1e-9)
