@@ -278,3 +278,26 @@ def test_any_sb3_model_is_scored_given_its_action_mode_and_env_kwargs(tmp_path):
     other = run_episode(f"ppo:{bare / 'model.zip'}", sc, action_mode="residual",
                         env_kwargs={**env_kwargs, "residual_scale": 5e-4})
     assert other != ref  # the env kwargs do reach the environment
+
+
+def test_resume_refuses_a_retrained_agent_under_the_same_name(tmp_path):
+    from balance_env.benchmark.store import ResultsFolder, make_manifest
+
+    scenarios = make_suite("stand-levels", 1)
+    h = scenario_hash(scenarios)
+
+    def folder(agents):
+        return ResultsFolder(tmp_path / "s", make_manifest("stand-levels", 0, 1, scenarios, h, None, agents), scenarios)
+
+    f = folder({"ppo:a": "1" * 16})
+    f.open(resume=False)
+    f.append().close()
+    with pytest.raises(BalanceEnvError, match="other model files for ppo:a"):
+        folder({"ppo:a": "2" * 16}).open(resume=True)
+    g = folder({"ppo:b": "3" * 16})  # another agent joins the folder: recorded in the manifest
+    g.open(resume=True)
+    g.append().close()
+    assert json.loads((tmp_path / "s" / "manifest.json").read_text())["agents"] == {"ppo:a": "1" * 16,
+                                                                                     "ppo:b": "3" * 16}
+    with pytest.raises(BalanceEnvError, match="ppo:b"):
+        folder({"ppo:b": "4" * 16}).open(resume=True)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from .report import display_name, legend, markdown_table
 from .runner import (
     CHECK_PERIOD,
+    agent_fingerprint,
     bundled_controllers,
     check_controller,
     controller_names,
@@ -32,5 +33,5 @@ __all__ = [
     "SUITES", "STAND_LEVELS", "WALK_LEVELS", "ENVELOPE_DIRECTIONS", "CHECK_PERIOD", "Scenario", "make_suite",
     "scenario_hash", "run_episode", "envelope_search", "wilson_interval", "critical_level", "summarize",
     "controller_names", "check_controller", "is_agent", "bundled_controllers", "markdown_table", "legend",
-    "display_name", "code_hash", "library_versions", "read_records",
+    "display_name", "code_hash", "library_versions", "read_records", "agent_fingerprint",
 ]

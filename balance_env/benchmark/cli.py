@@ -46,8 +46,9 @@ from pathlib import Path
 from ..env import ACTION_MODES
 from ..errors import BalanceEnvError, BalanceEnvValueError
 from ..fileio import atomic_write
+from ..plots import plot_envelope, plot_fall_rates
 from .report import report
-from .runner import bundled_controllers, check_controller, envelope_search, is_agent, run_episode
+from .runner import agent_fingerprint, bundled_controllers, check_controller, envelope_search, is_agent, run_episode
 from .stats import summarize
 from .store import ResultsFolder, make_manifest
 from .suites import SUITES, Scenario, make_suite, scenario_hash
@@ -161,8 +162,6 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
     atomic_write(folder.folder / "summary.json", json.dumps(summary, indent=1))
     atomic_write(folder.folder / "summary.md", text)
     if plots:
-        from ..plots import plot_envelope, plot_fall_rates
-
         png = folder.folder / ("envelope.png" if envelope else "fall_rate.png")
         (plot_envelope if envelope else plot_fall_rates)(summary, png)
     print(f"\n{text}", flush=True)
@@ -179,7 +178,8 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
     folders = []
     for s in suites:
         scenarios = make_suite(s, episodes, seed)
-        manifest = make_manifest(s, seed, episodes, scenarios, scenario_hash(scenarios), agent_options)
+        agents = {c: agent_fingerprint(c) for c in controllers[s] if is_agent(c)}
+        manifest = make_manifest(s, seed, episodes, scenarios, scenario_hash(scenarios), agent_options, agents)
         folder = ResultsFolder(Path(out) / s, manifest, scenarios)
         folder.open(resume)
         folders.append((s, folder))

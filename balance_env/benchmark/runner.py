@@ -16,6 +16,7 @@ only when an agent runs.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import zipfile
@@ -40,7 +41,7 @@ from .suites import Scenario
 
 __all__ = [
     "CHECK_PERIOD", "AGENT_ALGOS", "run_episode", "envelope_search", "controller_names", "check_controller",
-    "is_agent", "bundled_controllers", "agent_path",
+    "is_agent", "bundled_controllers", "agent_path", "agent_fingerprint",
 ]
 
 CHECK_PERIOD = 10  # ticks between fall checks / metric samples (the env's default control period)
@@ -96,6 +97,20 @@ def agent_path(name: str) -> Path:
     if not p.is_file() and p.suffix != ".zip" and Path(f"{p}.zip").is_file():
         p = Path(f"{p}.zip")
     return p
+
+
+def agent_fingerprint(name: str) -> str:
+    """SHA-256 (16 hex digits) of the files that decide an agent's actions: the model,
+    its VecNormalize statistics and its run's ``config.yml`` (those that exist).  A
+    retrained agent under the same name gets another fingerprint."""
+    path = agent_path(name)
+    files = _agents().files
+    h = hashlib.sha256()
+    for p in (path, files.find_companion(path, "vecnormalize")[0], files.find_run_config(path)):
+        if p is not None and Path(p).is_file():
+            h.update(Path(p).name.encode())
+            h.update(Path(p).read_bytes())
+    return h.hexdigest()[:16]
 
 
 def bundled_controllers(suite: str | None = None) -> list[str]:

@@ -65,12 +65,13 @@ def library_versions() -> dict[str, str | None]:
 
 
 def make_manifest(suite: str, seed: int, episodes: int, scenarios: Sequence[Scenario], scenario_list_hash: str,
-                  agent_options: dict | None = None) -> dict:
-    """The manifest of a run (what must agree for ``--resume`` to continue it)."""
+                  agent_options: dict | None = None, agents: dict[str, str] | None = None) -> dict:
+    """The manifest of a run (what must agree for ``--resume`` to continue it);
+    ``agents``: controller -> :func:`~balance_env.benchmark.runner.agent_fingerprint`."""
     return {"suite": suite, "seed": seed, "episodes": episodes, "scenario_hash": scenario_list_hash,
             "code": code_hash(), "versions": library_versions(),
             "agent_options": dict(agent_options or {"action_mode": None, "env_kwargs": None}),
-            "scenarios": [s.as_dict() for s in scenarios]}
+            "agents": dict(agents or {}), "scenarios": [s.as_dict() for s in scenarios]}
 
 
 def _where(path: Path, line: int) -> str:
@@ -148,7 +149,7 @@ class ResultsFolder:
         self.episodes_path = self.folder / "episodes.jsonl"
         self.records: list[dict] = []
         self._keep = 0
-        self._new = True
+        self._write = True
 
     def _read_manifest(self) -> dict:
         p = self.manifest_path
@@ -190,7 +191,14 @@ class ResultsFolder:
             if old.get("agent_options") != new["agent_options"]:
                 raise BalanceEnvValueError(f"{d} was produced with agent options {old.get('agent_options')}, this run "
                                            f"has {new['agent_options']}: use another --out")
-            self._new = False
+            old_agents = old.get("agents") or {}
+            changed = sorted(c for c in set(old_agents) & set(new["agents"]) if old_agents[c] != new["agents"][c])
+            if changed:
+                raise BalanceEnvValueError(f"{d} holds results of other model files for {', '.join(changed)} (the "
+                                           "agent was retrained or replaced): use another --out")
+            merged = {**old_agents, **new["agents"]}
+            self._write = merged != old_agents  # a controller added: the manifest is rewritten with it
+            new["agents"] = merged
         elif self.episodes_path.exists():
             raise BalanceEnvFileError(f"{self.episodes_path} exists but {self.manifest_path.name} does not: results "
                                       "of unknown origin; refusing to append to them: use another --out")
@@ -202,9 +210,9 @@ class ResultsFolder:
         """The episodes file opened for appending (the manifest written first if new, a
         torn last line cut off)."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        if self._new:
+        if self._write:
             atomic_write(self.manifest_path, json.dumps(self.manifest, indent=1))
-            self._new = False
+            self._write = False
         if self.episodes_path.exists() and self.episodes_path.stat().st_size != self._keep:
             with open(self.episodes_path, "r+b") as f:
                 f.truncate(self._keep)
