@@ -13,6 +13,7 @@ from balance_env.robot import STRIDER_XML, RobotSpec, RobotSpecError, strider
 from balance_env.rollout import Rollout
 from balance_env.sensors import measured_zmp
 from balance_env.sim import Push, Simulation
+from balance_env.walking import walking_pattern
 
 FEET = ("foot_right", "foot_left")
 
@@ -138,7 +139,8 @@ def test_stands_5s_under_the_pure_method(robot, impulse):
     res = ro.run(5.0, on_check=on_check)
     assert not res.fell and not res.unstable and res.time == pytest.approx(5.0)
     coms = np.array(coms)
-    assert np.max(np.linalg.norm(coms - coms[0], axis=1)) < 0.01
+    sway = np.max(np.linalg.norm(coms - coms[0], axis=1))
+    assert sway < 0.01 and (impulse is None or sway > 5e-4)  # the push moved it, and it recovered
     assert np.linalg.norm(coms[-1] - coms[0]) < 1e-3  # back where it stood
     # the sole sensors the builder added carry the robot's weight
     assert np.median(forces) == pytest.approx(robot.total_mass * 9.81, rel=0.02)
@@ -180,3 +182,13 @@ def test_a_torque_motor_is_replaced_keeping_its_limit_and_two_actuators_are_refu
     p.write_text(text.replace(knee, knee + '<motor name="knee_right_2" joint="knee_right"/>'))
     with pytest.raises(RobotSpecError, match="joint 'knee_right' has 2 actuators"):
         from_mjcf(p, trunk="pelvis", feet=FEET)
+
+
+def test_walks_the_default_walk_under_the_pure_method(robot):
+    pattern = walking_pattern(robot)  # 10 steps of 4 cm: 0.36 m
+    ro = Rollout(Simulation(robot), make_controller("cog_jacobian", robot), pattern)
+    ro.reset()
+    res = ro.run(len(pattern) * pattern.dt)
+    assert not res.fell and not res.unstable
+    x = ro.sim.data.xpos[robot.trunk_body_id, 0] - robot.stand_qpos[robot.free_qpos_adr]
+    assert x == pytest.approx(0.36, abs=0.03)
