@@ -264,6 +264,20 @@ class _Offscreen:
         self.gl.free()
 
 
+def _window_gone(viewer: WindowViewer) -> bool:
+    """Whether the user closed the window (its close button, or ESC: Gymnasium's viewer
+    then terminates GLFW, and every GLFW call afterwards reports "not initialized")."""
+    if viewer.window is None:
+        return True
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            closing = glfw.window_should_close(viewer.window)
+        except glfw.GLFWError:
+            return True
+    return bool(closing) or any(issubclass(w.category, glfw.GLFWError) for w in caught)
+
+
 class EnvRenderer:
     """The env's frames (``"rgb_array"``) or window (``"human"``), with a video overlay.
 
@@ -353,8 +367,10 @@ class EnvRenderer:
         if self._window_closed:
             return
         v = self._viewer
-        if v is not None and glfw.window_should_close(v.window):
-            v.close()
+        if v is not None and _window_gone(v):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", glfw.GLFWError)
+                v.close()
             self._viewer, self._window_closed = None, True
             warnings.warn("the render window was closed; human rendering stops for this env", stacklevel=3)
             return

@@ -144,6 +144,8 @@ def test_human_mode_without_display_raises(display, tmp_path):
 
 
 HUMAN_EPISODE_CODE = """
+    import warnings
+    import glfw
     import gymnasium as gym
     import balance_env
     env = gym.make("balance_env/HOAP1Stand-v0", render_mode="human", width=160, height=120)
@@ -151,6 +153,12 @@ HUMAN_EPISODE_CODE = """
         env.reset(seed=seed)
         for _ in range(20):
             env.step(env.action_space.sample() * 0)
+    glfw.set_window_should_close(glfw.get_current_context(), True)  # the user closes the window
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env.step(env.action_space.sample() * 0)
+        env.step(env.action_space.sample() * 0)
+    print("window-closed warnings:", sum("window was closed" in str(w.message) for w in caught))
     env.close()
     print("closed")
 """
@@ -158,8 +166,9 @@ HUMAN_EPISODE_CODE = """
 
 @pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run is not installed (apt-get install xvfb)")
 def test_human_episode_under_xvfb_exits_cleanly(tmp_path):
-    """Before: MuJoCo's passive viewer thread segfaulted at interpreter exit (rc -11/139)."""
+    """Before: MuJoCo's passive viewer thread segfaulted at interpreter exit (rc 139).  A
+    window the user closes stops the drawing with one warning, not a crash."""
     p = _run(HUMAN_EPISODE_CODE, env={"MUJOCO_GL": None}, cwd=tmp_path, prefix=("xvfb-run", "-a"))
     assert p.returncode == 0, (p.returncode, p.stdout, p.stderr)
-    assert "closed" in p.stdout
+    assert "window-closed warnings: 1" in p.stdout and p.stdout.rstrip().endswith("closed")
 
