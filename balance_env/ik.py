@@ -21,6 +21,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from .errors import BalanceEnvValueError
 from .kinematics import forward_kinematics, rotation_error
 from .robot_spec import RobotSpec
 from .wls import constrained_wls
@@ -75,7 +76,7 @@ class WholeBodyIK:
                  com_axes: int = 3, trunk_height: bool = False, reference: np.ndarray | None = None,
                  regularisation: float = 0.1, clip: tuple[np.ndarray, np.ndarray] | None = None):
         if com_axes not in (2, 3):
-            raise ValueError(f"com_axes must be 2 or 3, got {com_axes!r}")
+            raise BalanceEnvValueError(f"com_axes must be 2 or 3, got {com_axes!r}")
         self.spec, self.model = spec, model
         self.data = mujoco.MjData(model)
         nv = model.nv

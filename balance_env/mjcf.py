@@ -33,7 +33,7 @@ from .errors import BalanceEnvFileError
 from .posture import standing_posture
 from .robot_spec import RobotSpec, RobotSpecError, freeze
 
-__all__ = ["DEFAULT_SERVO", "from_mjcf", "is_position_servo"]
+__all__ = ["DEFAULT_SERVO", "FSR_SITE_RADIUS", "from_mjcf", "from_mjspec", "is_position_servo"]
 
 #: Servo added to a hinge that has no position servo (see the HOAP-1 file for the reasoning).
 DEFAULT_SERVO: Mapping[str, float] = {"kp": 2000.0, "kv": 8.0, "forcerange": 9.0, "armature": 0.01}
@@ -266,6 +266,9 @@ def _add_sole_sensors(mjspec: mujoco.MjSpec, model0: mujoco.MjModel, feet: Seque
                and model0.sensor_objtype[i] == mujoco.mjtObj.mjOBJ_SITE
                and model0.site_bodyid[model0.sensor_objid[i]] == fid for i in range(model0.nsensor)):
             continue
+        if not _foot_boxes(model0, fid):
+            raise RobotSpecError(f"foot body {f!r} has neither touch sensors nor a box geom (a sole) to put "
+                                 "them on; the ZMP is measured with sole sensors")
         g = _sole_box(model0, fid)
         centre = _sole_centre(model0, fid)
         half = model0.geom_size[g][:2]
