@@ -40,6 +40,8 @@ class RobotSpec:
     Build it with :func:`balance_env.mjcf.from_mjcf` (``RobotSpec.from_mjcf``) or a named
     robot (:func:`balance_env.robot.hoap1`), not directly.  Index arrays are
     in the order of :attr:`joint_names`; side tuples are ``(right, left)``.
+    ``lower`` / ``upper`` are the controller's joint limits (rad): the joint's range, or
+    for a hinge without one its servo's ``ctrlrange``, else ±π.
     """
 
     name: str
