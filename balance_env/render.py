@@ -384,7 +384,7 @@ class EnvRenderer:
             v.model, v.data = model, data
         text = _overlay_text(ov)
         if text[0]:
-            v.add_overlay(mujoco.mjtGridPos.mjGRID_TOPRIGHT, text[0], text[1])
+            v.add_overlay(mujoco.mjtGridPos.mjGRID_BOTTOMRIGHT, text[0], text[1])  # clear of the menu
         if arrow is not None:
             g = mujoco.MjvGeom()
             _init_arrow(g, arrow)
