@@ -7,10 +7,12 @@ import subprocess
 import sys
 import textwrap
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
 
+import balance_env  # noqa: F401  (registers the env ids)
 from balance_env.errors import BalanceEnvKeyError, BalanceEnvRuntimeError, BalanceEnvValueError
 from balance_env.render import EnvRenderer
 
@@ -172,3 +174,26 @@ def test_human_episode_under_xvfb_exits_cleanly(tmp_path):
     assert p.returncode == 0, (p.returncode, p.stdout, p.stderr)
     assert "window-closed warnings: 1" in p.stdout and p.stdout.rstrip().endswith("closed")
 
+
+
+def test_rendering_does_not_change_the_trajectory():
+    """Frames only read the state: an episode rendered every step (pushes acting, so the
+    arrow is drawn) is bit-identical to the same episode unrendered."""
+    def episode(render_mode):
+        env = gym.make("balance_env/HOAP1Stand-v0", pushes={"interval": (0.1, 0.2)}, render_mode=render_mode,
+                       width=64, height=48)
+        obs, info = env.reset(seed=3)
+        out, frames = [obs], []
+        for _ in range(40):
+            obs, reward, _, _, info = env.step(np.full(env.action_space.shape, 0.3, np.float32))
+            out.append(np.append(obs, reward))
+            if render_mode:
+                frames.append(env.render())
+        env.close()
+        return out, frames, len(info["pushes"])
+
+    plain, _, pushes = episode(None)
+    drawn, frames, _ = episode("rgb_array")
+    assert pushes >= 1
+    assert len(frames) == 40 and all(f.shape == (48, 64, 3) for f in frames)
+    assert all(np.array_equal(a, b) for a, b in zip(plain, drawn, strict=True))
