@@ -9,14 +9,52 @@ prior import):
 * ``balance_env/HOAP1Walk-v0``: the default 10-step walk, random pushes every 1–2 s of
   0.1–0.4 ``J_cap``; episodes as long as the walk plus 1 s (10.36 s, 1036 agent steps).
 
-Layout (the method's block diagram): :mod:`.robot` (model) → :mod:`.pattern` /
-:mod:`.walking` (motion generator) → :mod:`.phase1` (pendulum, referential COG) →
-:mod:`.phase2` (COG Jacobian, whole-body solve; :mod:`.kinematics`, :mod:`.wls`) →
-:mod:`.sim` (servos, physics, pushes); :mod:`.balancer` composes the phases and
-:mod:`.env` the whole.
+Layout (the method's block diagram, bottom to top):
+
+* robot: :mod:`.robot_spec` (the frozen :class:`RobotSpec`), :mod:`.mjcf` (building one
+  from an MJCF by body names), :mod:`.robot` (the named robots ``hoap1``, ``biped25``,
+  ``strider``); :mod:`.kinematics`, :mod:`.sensors`, :mod:`.support`;
+* pattern: :mod:`.pattern` (the table the balancer modifies), :mod:`.posture` and
+  :mod:`.ik` (standing posture, whole-body IK), :mod:`.footsteps`, :mod:`.preview` and
+  :mod:`.walking` (the walking pattern), :mod:`.patterns` (the named, cached ones);
+* phase 1: :mod:`.phase1` (inverted pendulum → referential COG displacement);
+* phase 2: :mod:`.phase2` (COG Jacobian, whole-body weighted least squares; :mod:`.wls`);
+* :mod:`.balancer` composes the phases; :mod:`.controllers` names it and its variants;
+* servos and physics: :mod:`.sim`, :mod:`.pushes`, :mod:`.world` (how the simulated
+  robot departs from the model);
+* :mod:`.rollout`: the one closed loop (measure → controller → physics, fall check);
+* the Gymnasium env: :mod:`.env` with :mod:`.actions`, :mod:`.observations`,
+  :mod:`.rewards`, :mod:`.render`;
+* :mod:`.benchmark` (suites, runner, statistics, report, the ``balance-evaluate`` CLI)
+  and :mod:`.paper` (the paper's figures); learned agents in ``balance_env.agents``
+  (the ``rl`` extra).
+
+Errors raised on purpose derive from :class:`balance_env.errors.BalanceEnvError`.
 """
 
 from gymnasium.envs.registration import register, registry
+
+from .balancer import Balancer, BalancerConfig
+from .controllers import CONTROLLERS, Controller, OpenLoop, make_controller
+from .env import BalanceEnv
+from .errors import BalanceEnvError
+from .mjcf import from_mjcf
+from .pattern import Pattern, PatternSample, standing_pattern
+from .patterns import named_pattern
+from .pushes import PushConfig
+from .robot import biped25, hoap1, strider
+from .robot_spec import RobotSpec, RobotSpecError
+from .rollout import Rollout
+from .sim import Push, Simulation
+from .walking import walking_pattern
+from .world import WorldConfig, world_model
+
+__all__ = [
+    "STAND_ID", "WALK_ID", "BalanceEnv", "BalanceEnvError", "Balancer", "BalancerConfig", "CONTROLLERS",
+    "Controller", "OpenLoop", "Pattern", "PatternSample", "Push", "PushConfig", "RobotSpec", "RobotSpecError",
+    "Rollout", "Simulation", "WorldConfig", "biped25", "from_mjcf", "hoap1", "make_controller", "named_pattern",
+    "standing_pattern", "strider", "walking_pattern", "world_model",
+]
 
 __version__ = "0.1.0"
 
