@@ -14,8 +14,8 @@ period's last tick, as in the benchmark).  Writes under ``results/paper/`` (or
 * ``paper_runs.json``: the pushes and, per run, whether it fell, the COG tracking RMS
   and the largest COG error — the numbers the README quotes.
 
-``--docs`` copies those files (the ones the README shows: :data:`DOCS_FILES`) into
-``docs/``.  Needs ``MUJOCO_GL=egl`` (set by default here) on a headless machine.
+``--docs [DIR]`` copies those files (the ones the README shows: :data:`DOCS_FILES`) into
+``docs/`` (or DIR).  Needs ``MUJOCO_GL=egl`` (set by default here) on a headless machine.
 """
 
 from __future__ import annotations
@@ -211,7 +211,8 @@ def copy_to_docs(out: Path, docs: Path = Path("docs")) -> list[Path]:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT}/)")
-    ap.add_argument("--docs", action="store_true", help="copy the figures, videos and numbers into docs/")
+    ap.add_argument("--docs", nargs="?", const=Path("docs"), type=Path, default=None, metavar="DIR",
+                    help="copy the figures, videos and numbers the README shows into DIR (default docs/)")
     ap.add_argument("--only", choices=("stand", "walk"), help="only one of the two simulations")
     ap.add_argument("--seed", type=int, default=1, help="push seed (default 1)")
     ap.add_argument("--no-video", action="store_true", help="skip the MP4 files")
@@ -222,9 +223,9 @@ def main(argv=None) -> None:
     t0 = time.perf_counter()
     reproduce(args.out, which, args.seed, not args.no_video, not args.no_strips)
     print(f"done in {time.perf_counter() - t0:.0f} s; files in {args.out}/")
-    if args.docs:
-        copied = copy_to_docs(args.out)
-        print(f"copied {len(copied)} files into docs/: {', '.join(p.name for p in copied)}")
+    if args.docs is not None:
+        copied = copy_to_docs(args.out, args.docs)
+        print(f"copied {len(copied)} files into {args.docs}/: {', '.join(p.name for p in copied)}")
 
 
 if __name__ == "__main__":

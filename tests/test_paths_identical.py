@@ -66,3 +66,13 @@ def test_env_runner_and_paper_give_the_same_trajectory(spec, pattern, controller
     if controller == "open_loop":  # the runner's other path: the env in joint_residual mode
         env_path_q, env_res = _runner("joint_residual", pattern, duration)
         assert np.array_equal(env_q, env_path_q) and env_res == res
+
+
+def test_paper_writes_results_and_copies_the_chosen_files_to_docs(tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    monkeypatch.chdir(tmp_path)  # the default output folder is relative: results/paper/
+    paper.main(["--only", "stand", "--no-video", "--no-strips", "--docs", str(tmp_path / "docs")])
+    out = tmp_path / "results" / "paper"
+    assert sorted(p.name for p in out.iterdir()) == ["fig6_stand_cog.png", "paper_runs.json"]
+    assert sorted(p.name for p in (tmp_path / "docs").iterdir()) == ["fig6_stand_cog.png", "paper_runs.json"]
+    assert (tmp_path / "docs" / "paper_runs.json").read_bytes() == (out / "paper_runs.json").read_bytes()
