@@ -4,7 +4,8 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PYTEST_ARGS ?= -q
+# -n auto: one pytest-xdist worker per core
+PYTEST_ARGS ?= -q -n auto
 EVALUATE_ARGS ?= --resume
 
 .PHONY: install test evaluate lint bench clean
@@ -13,11 +14,12 @@ $(PY):
 	python3 -m venv $(VENV)
 
 # The CPU build of torch lies on disk; install it first so pip never pulls a CUDA build.
-# The ray extra is installed too, so that the tests exercise evaluate.py --backend ray.
+# Every extra is installed (rl, zoo, plots, video, ray, dev), so that the tests exercise the
+# agents, rl-zoo3 on the project's hyperparameter files, the plots and evaluate --backend ray.
 $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[dev,ray]"
+	$(PY) -m pip install -q -e ".[all,dev]"
 	touch $(STAMP)
 
 install: $(STAMP)

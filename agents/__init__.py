@@ -1,16 +1,26 @@
-"""RL agents for balance_env: PPO and SAC (stable-baselines3) on top of the balancer.
+"""RL agents for balance_env (the ``rl`` extra): PPO and SAC (stable-baselines3) on top of
+the balancer, installed as ``balance_env.agents`` (the repository's top-level ``agents/``
+folder).
 
-Training is ``train.py`` (``python train.py --help``); hyperparameters are
-``agents/hyperparams/{ppo,sac}.yml``, one entry per ``<env id>-<action mode>``.
-Evaluators load a trained agent with :func:`load_agent`::
+Training is ``balance-train`` (or ``python train.py``; ``--help``); hyperparameters are
+``hyperparams/{ppo,sac}.yml``.  Evaluators load a trained agent with :func:`load_agent`::
 
-    from agents import load_agent
-    agent = load_agent("ppo:runs/ppo_stand_residual_s0/final_model.zip")
+    from balance_env.agents import bundled_agents, load_agent
+    agent = load_agent("ppo:stand_residual_ppo")          # a bundled agent, or ppo:PATH
     env = agent.make_env()            # the run's env id, action mode and env kwargs
     obs, _ = env.reset(seed=123)
     action = agent.predict(obs)       # deterministic, observation normalisation applied
 
-Zero-initialised start (``zero_init: true`` in the YAML; the ``gains``, ``weights``,
+A model without this project's ``config.yml`` (e.g. trained by rl-zoo3) loads given its
+action mode: ``load_agent("ppo:model.zip", action_mode="residual", env_kwargs={...})``.
+
+Modules: :mod:`.config` (the typed run configuration), :mod:`.experiment` (one run: set
+up, learn, save), :mod:`.train` (the command line), :mod:`.hparams` (hyperparameter
+files), :mod:`.models` (algorithms, zero-initialised start), :mod:`.envs` (training envs),
+:mod:`.callbacks`, :mod:`.seeds`, :mod:`.files` (atomic run files), :mod:`.loading`.
+Importing this package does not import torch or SB3.
+
+Zero-initialised start (``zero_init: true``; the ``gains``, ``weights``,
 ``gains_weights`` and ``residual`` modes)
     A zero action is the pure method (the balancer unchanged, bit for bit).  A fresh
     policy's mean-action layer (PPO ``policy.action_net``, SAC ``actor.mu``) has zero
@@ -44,20 +54,14 @@ Run folder (``--out RUN``)::
     RUN/progress.csv, RUN/monitor/     SB3 logs; TensorBoard events in RUN/tensorboard/
                                        (or --tensorboard-log DIR/<run name>)
     RUN/evaluations.npz                EvalCallback's evaluation log
+
+Every file is written atomically (temporary file + rename) with mode ``0666 & ~umask``.
 """
 
-from .common import (
-    ALGO_NAMES,
-    EVAL_SEED_BASE,
-    MAX_SEED,
-    SEED_STRIDE,
-    TRAIN_SEED_BASE,
-    Agent,
-    eval_env_seed,
-    evaluate_agent,
-    load_agent,
-    train_env_seed,
-)
+from .hparams import ACTION_MODES, ALGO_NAMES, DEFAULT_ACTION_MODE
+from .loading import PRETRAINED_DIR, Agent, bundled_agents, evaluate_agent, load_agent
+from .seeds import EVAL_SEED_BASE, MAX_SEED, SEED_STRIDE, TRAIN_SEED_BASE, eval_env_seed, train_env_seed
 
-__all__ = ["ALGO_NAMES", "TRAIN_SEED_BASE", "EVAL_SEED_BASE", "SEED_STRIDE", "MAX_SEED", "Agent", "load_agent",
-           "evaluate_agent", "train_env_seed", "eval_env_seed"]
+__all__ = ["ALGO_NAMES", "ACTION_MODES", "DEFAULT_ACTION_MODE", "TRAIN_SEED_BASE", "EVAL_SEED_BASE", "SEED_STRIDE",
+           "MAX_SEED", "PRETRAINED_DIR", "Agent", "bundled_agents", "load_agent", "evaluate_agent",
+           "train_env_seed", "eval_env_seed"]

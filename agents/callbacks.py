@@ -1,5 +1,6 @@
-"""Training callbacks: rollout statistics, fall-rate evaluation, best-model saving,
-and a tqdm progress bar (SB3's own bar needs ``rich``, which is not a dependency).
+"""Training callbacks (SB3): rollout statistics, the seeded evaluation, atomic
+checkpoints and best-model saving, a stop flag for signals, and the zero-initialised start
+for rl-zoo3.
 
 TensorBoard scalars added to SB3's own:
 
@@ -7,24 +8,27 @@ TensorBoard scalars added to SB3's own:
   since the previous log dump (for PPO: one rollout).
 * ``actions/mean``, ``actions/std``, ``actions/abs_max``: over every component of the
   actions sent to the envs (PPO: after clipping) since the previous dump.
-* ``eval/fall_rate``: share of evaluation episodes that ended in a fall,
-  ``1 - eval/success_rate`` (from ``info["is_success"]``; ``info["fallen"]`` of the last
-  step when an episode ends without ``is_success``, e.g. cut by a TimeLimit).
+* ``eval/fall_rate``: share of evaluation episodes that ended in a fall, ``1 -
+  eval/success_rate`` (SB3's EvalCallback collects ``info["is_success"]``, which the env
+  sets on every step).
 * ``eval/com_error_mean``: mean ``info["com_error"]`` over the evaluation steps.
+
+The progress bar is SB3's (``learn(progress_bar=True)``).
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
-from .common import atomic_write_text, dump_yaml, save_model_atomic, save_vecnormalize_atomic
+from .files import atomic_write, atomic_write_text, dump_yaml, save_model_atomic, save_vecnormalize_atomic
+from .models import zero_init_policy
 
-__all__ = ["RolloutStatsCallback", "FallRateEvalCallback", "SaveBestCallback", "TqdmCallback", "StopOnRequest"]
+__all__ = ["RolloutStatsCallback", "SeededEvalCallback", "SaveBestCallback", "AtomicCheckpointCallback",
+           "StopOnRequest", "ZeroInitCallback"]
 
 
 class RolloutStatsCallback(BaseCallback):
@@ -69,43 +73,42 @@ class RolloutStatsCallback(BaseCallback):
         return True
 
 
-class FallRateEvalCallback(EvalCallback):
-    """EvalCallback that (1) reseeds the held-out eval env with ``eval_seed`` before
-    every evaluation, so every evaluation sees the same pushes, and (2) logs
-    ``eval/fall_rate`` and ``eval/com_error_mean`` next to SB3's ``eval/*``."""
+class SeededEvalCallback(EvalCallback):
+    """SB3's EvalCallback, plus what it does not do: (1) reseed the held-out eval env with
+    ``eval_seed`` before every evaluation, so every evaluation sees the same pushes and
+    evaluations are comparable; (2) log ``eval/fall_rate`` (from EvalCallback's own
+    success buffer) and ``eval/com_error_mean`` with the same step as SB3's ``eval/*``."""
 
     def __init__(self, eval_env, eval_seed: int | None = None, **kwargs):
         super().__init__(eval_env, **kwargs)
         self.eval_seed = eval_seed
-        self.last_fall_rate: float | None = None
-        self._falls: list[bool] = []
         self._com: list[float] = []
+
+    @property
+    def last_fall_rate(self) -> float | None:
+        """Fall rate of the latest evaluation (None before the first)."""
+        return 1.0 - float(np.mean(self._is_success_buffer)) if self._is_success_buffer else None
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             if self.eval_seed is not None:
                 self.eval_env.seed(int(self.eval_seed))
-            self._falls, self._com = [], []
+            self._com = []
         return super()._on_step()
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         super()._log_success_callback(locals_, globals_)
-        info = locals_["info"]
-        e = info.get("com_error")
+        e = locals_["info"].get("com_error")
         if e is not None and np.isfinite(e):
             self._com.append(float(e))
             self.logger.record("eval/com_error_mean", float(np.mean(self._com)))
-        if locals_["done"]:
-            ok = info.get("is_success")
-            fell = (not ok) if ok is not None else bool(info.get("fallen", False))
-            self._falls.append(fell)
-            self.last_fall_rate = float(np.mean(self._falls))
+        if locals_["done"] and self._is_success_buffer:
             # recorded before EvalCallback dumps the eval/* values, with the same step
             self.logger.record("eval/fall_rate", self.last_fall_rate)
 
 
 class SaveBestCallback(BaseCallback):
-    """``callback_on_new_best`` of the EvalCallback: saves ``best_model.zip``, its
+    """``callback_on_new_best`` of the evaluation: saves ``best_model.zip``, its
     VecNormalize statistics ``best_model_vecnormalize.pkl`` and ``best_model.yml``
     (mean reward, fall rate, step), all atomically, in ``folder``."""
 
@@ -115,10 +118,10 @@ class SaveBestCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         parent = self.parent
-        save_model_atomic(self.model, self.folder / "best_model.zip")
         vn = self.model.get_vec_normalize_env()
         if vn is not None:
             save_vecnormalize_atomic(vn, self.folder / "best_model_vecnormalize.pkl")
+        save_model_atomic(self.model, self.folder / "best_model.zip")
         info = {"num_timesteps": int(self.num_timesteps),
                 "mean_reward": float(parent.best_mean_reward) if parent is not None else None,
                 "fall_rate": getattr(parent, "last_fall_rate", None)}
@@ -128,34 +131,25 @@ class SaveBestCallback(BaseCallback):
         return True
 
 
-class TqdmCallback(BaseCallback):
-    """A tqdm progress bar over the run's total steps (continues from the step counter on
-    a resume)."""
-
-    def __init__(self, total_timesteps: int, verbose: int = 0):
-        super().__init__(verbose)
-        self.total = int(total_timesteps)
-        self.bar = None
-
-    def _on_training_start(self) -> None:
-        from tqdm.auto import tqdm
-
-        self.bar = tqdm(total=self.total, initial=min(self.num_timesteps, self.total), unit="step",
-                        dynamic_ncols=True, file=sys.stderr, smoothing=0.05)
+class AtomicCheckpointCallback(CheckpointCallback):
+    """SB3's CheckpointCallback (same file names), but every file is written to a
+    temporary name and renamed into place, companions (VecNormalize statistics, replay
+    buffer) before the model: a kill at any moment leaves the previous checkpoints intact
+    and never a torn zip, and a checkpoint zip that exists has its statistics."""
 
     def _on_step(self) -> bool:
-        if self.bar is not None:
-            self.bar.update(max(0, min(self.num_timesteps, self.total) - self.bar.n))
+        if self.n_calls % self.save_freq == 0:
+            if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+                path = self._checkpoint_path("replay_buffer_", extension="pkl")
+                atomic_write(path, self.model.save_replay_buffer)
+            vn = self.model.get_vec_normalize_env()
+            if self.save_vecnormalize and vn is not None:
+                atomic_write(self._checkpoint_path("vecnormalize_", extension="pkl"), vn.save)
+            path = self._checkpoint_path(extension="zip")
+            atomic_write(path, self.model.save)
+            if self.verbose >= 2:
+                print(f"Saving model checkpoint to {path}")
         return True
-
-    def _on_training_end(self) -> None:
-        self.close()
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.refresh()
-            self.bar.close()
-            self.bar = None
 
 
 class StopOnRequest(BaseCallback):
@@ -171,3 +165,18 @@ class StopOnRequest(BaseCallback):
 
     def _on_step(self) -> bool:
         return not self.requested
+
+
+class ZeroInitCallback(BaseCallback):
+    """The zero-initialised start for trainers that build the model themselves
+    (rl-zoo3: ``callback: balance_env.agents.callbacks.ZeroInitCallback`` in the
+    hyperparameter entry).  Before the first step of a fresh model it applies
+    :func:`~balance_env.agents.models.zero_init_policy` with the model's
+    ``policy_kwargs["log_std_init"]``; a model that has already trained is left alone."""
+
+    def _on_training_start(self) -> None:
+        if self.model.num_timesteps == 0:
+            zero_init_policy(self.model, (self.model.policy_kwargs or {}).get("log_std_init"))
+
+    def _on_step(self) -> bool:
+        return True

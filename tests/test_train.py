@@ -1,4 +1,4 @@
-"""train.py, agents/: hyperparameters, zero-initialised start, training, reloading in a
+"""train.py, balance_env.agents: hyperparameters, zero-initialised start, training, reloading in a
 fresh process, TensorBoard scalars, resume, Ctrl-C, reruns, loader errors.
 
 Budgets are tiny (0.5 s episodes, ~1000 PPO / ~500 SAC steps) so the file runs in about a
@@ -7,6 +7,7 @@ minute on 2 cores with ``-n 2``.  Nothing here needs the walking pattern.
 
 from __future__ import annotations
 
+import inspect
 import io
 import json
 import os
@@ -23,10 +24,23 @@ import numpy as np
 import pytest
 import torch
 import yaml
-
-import train
-from agents import common, load_agent
-from agents.common import ALGO_NAMES, EVAL_SEED_BASE, MAX_SEED, TRAIN_SEED_BASE
+from balance_env.agents import (
+    ALGO_NAMES,
+    DEFAULT_ACTION_MODE,
+    EVAL_SEED_BASE,
+    MAX_SEED,
+    TRAIN_SEED_BASE,
+    bundled_agents,
+    envs,
+    files,
+    hparams,
+    load_agent,
+    models,
+    seeds,
+    train,
+)
+from balance_env.agents.config import ConfigError, RunConfig
+from balance_env.agents.experiment import Experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 STAND = "balance_env/HOAP1Stand-v0"
@@ -44,7 +58,7 @@ TINY = {
 SUB_ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
 
-common.limit_threads(1)  # the in-process env steps below
+envs.limit_threads(1)  # the in-process env steps below
 torch.set_num_threads(1)
 
 
@@ -79,7 +93,7 @@ def tiny_run(tmp_path_factory):
 
 EVAL_SNIPPET = """
 import json, sys
-from agents import evaluate_agent, load_agent
+from balance_env.agents import evaluate_agent, load_agent
 agent = load_agent(sys.argv[1])
 eps = evaluate_agent(agent, episodes=2, seed=int(sys.argv[2]))
 vn = agent.vecnormalize
@@ -113,31 +127,32 @@ def parse_cfg(argv: list[str]) -> dict:
 def test_yaml_has_every_env_and_mode(algo):
     for env_id in (STAND, WALK):
         for mode in MODES:
-            hp = common.load_hyperparams(algo, env_id, mode)
+            hp = hparams.load_hyperparams(algo, env_id, mode)
             assert hp["n_timesteps"] > 0 and hp["n_envs"] >= 1 and hp["policy"] == "MlpPolicy"
             assert hp["normalize"] == {"norm_obs": True, "norm_reward": False}
             assert hp["zero_init"] is (mode != "joint_residual")
             assert "net_arch" in hp["policy_kwargs"]
             if hp["zero_init"]:
                 assert hp["policy_kwargs"]["log_std_init"] == -2.0
-            kw = common.algo_kwargs(algo, hp)
-            assert "n_timesteps" not in kw and isinstance(kw["policy_kwargs"]["activation_fn"], type)
+            models.check_hyperparams(algo, hp)  # every key is an SB3 argument or a run key
+            kw = models.algo_kwargs(algo, hp)
+            assert "n_timesteps" not in kw and "zero_init" not in kw and "callback" not in kw
     with pytest.raises(KeyError, match="known entries"):
-        common.load_hyperparams(algo, STAND, "nope")
+        hparams.load_hyperparams(algo, STAND, "nope")
 
 
 def test_seed_ranges_are_disjoint():
-    train_seeds = {common.train_env_seed(s, r) for s in (0, 1, MAX_SEED) for r in (0, 1, 999)}
-    eval_seeds = {common.eval_env_seed(s, i) for s in (0, 1, MAX_SEED) for i in (0, 999)}
+    train_seeds = {seeds.train_env_seed(s, r) for s in (0, 1, MAX_SEED) for r in (0, 1, 999)}
+    eval_seeds = {seeds.eval_env_seed(s, i) for s in (0, 1, MAX_SEED) for i in (0, 999)}
     assert min(train_seeds) == TRAIN_SEED_BASE >= 1_000_000  # the benchmark's suites use seeds < 1_000_000
     assert max(train_seeds) < EVAL_SEED_BASE <= min(eval_seeds)
-    assert common.train_env_seed(3, 2) == TRAIN_SEED_BASE + 3 * 1000 + 2
+    assert seeds.train_env_seed(3, 2) == TRAIN_SEED_BASE + 3 * 1000 + 2
     for bad in (-1, MAX_SEED + 1):
         with pytest.raises(ValueError, match="seed must be"):
-            common.train_env_seed(bad, 0)
+            seeds.train_env_seed(bad, 0)
     cfg = parse_cfg(["--seed", "7", "--n-envs", "3"])
-    assert cfg["seeds"]["train_envs"] == [1_007_000, 1_007_001, 1_007_002]
-    assert cfg["seeds"]["eval_env"] == 10_007_000
+    assert cfg.seeds["train_envs"] == [1_007_000, 1_007_001, 1_007_002]
+    assert cfg.seeds["eval_env"] == 10_007_000
 
 
 def test_config_only_applies_overrides(capsys):
@@ -150,7 +165,7 @@ def test_config_only_applies_overrides(capsys):
         ("sac", STAND, "gains", 1234, 2)
     hp = cfg["hyperparams"]
     assert hp["batch_size"] == 32
-    assert hp["policy_kwargs"] == {"net_arch": [32], "activation_fn": "relu", "log_std_init": -2.0}  # merged
+    assert hp["policy_kwargs"] == {"net_arch": [32], "log_std_init": -2.0}  # merged
     assert cfg["env_kwargs"] == {"episode_duration": 0.5, "control_period": 0.02}
     assert cfg["versions"]["stable_baselines3"] and cfg["versions"]["torch"]
     assert "--timesteps 1234" in cfg["command"]
@@ -176,7 +191,7 @@ def test_cli_errors(argv, message, capsys):
 @pytest.mark.parametrize("mode", METHOD_MODES)
 def test_fresh_policy_is_the_pure_method(algo, mode, tmp_path):
     cfg = parse_cfg(["--algo", algo, "--action-mode", mode, "--n-envs", "1", "--env-kwargs", json.dumps(SHORT)])
-    s = train.prepare(cfg, tmp_path / "run")
+    s = Experiment(cfg, tmp_path / "run").setup()
     try:
         model = s.model
         obs = np.random.default_rng(0).normal(0.0, 3.0, (16, *model.observation_space.shape)).astype(np.float32)
@@ -216,11 +231,11 @@ def test_zero_policy_episode_is_bitwise_the_zero_action_episode(algo, mode, tmp_
     env_kwargs = {"episode_duration": 0.4, "pushes": {"magnitude": (0.5, 0.8), "interval": (0.05, 0.15)}}
     cfg = parse_cfg(["--algo", algo, "--action-mode", mode, "--n-envs", "1", "--env-kwargs", json.dumps(env_kwargs)])
     out = tmp_path / "run"
-    s = train.prepare(cfg, out)
+    s = Experiment(cfg, out).setup()
     try:
-        common.save_model_atomic(s.model, out / "final_model.zip")
-        common.save_vecnormalize_atomic(s.model.get_vec_normalize_env(), out / "vecnormalize.pkl")
-        common.atomic_write_text(out / "config.yml", common.dump_yaml(cfg))
+        files.save_model_atomic(s.model, out / "final_model.zip")
+        files.save_vecnormalize_atomic(s.model.get_vec_normalize_env(), out / "vecnormalize.pkl")
+        files.atomic_write_text(out / "config.yml", files.dump_yaml(cfg.to_dict()))
         # the SB3 path (VecNormalize + model.predict), as EvalCallback runs it
         venv = s.model.get_vec_normalize_env()
         venv.training = False
@@ -296,9 +311,9 @@ def test_resume_continues_counter_optimiser_and_normalisation(algo, tiny_run, tm
     ckpt = out / "checkpoints" / f"rl_model_{ck}_steps.zip"
     argv = ["--resume", str(ckpt), "--timesteps", str(first + ck)]
     cfg, run_dir = train.config_resume(train.build_parser().parse_args(argv), argv)
-    assert run_dir == out and cfg["resumed"][-1]["at_timesteps"] == ck
-    assert cfg["seeds"]["train_envs"] == [TRAIN_SEED_BASE + 1]  # fresh env rank, same seed block
-    s = train.prepare(cfg, tmp_path / "scratch", resume=ckpt)
+    assert run_dir == out and cfg.resumed[-1]["at_timesteps"] == ck
+    assert cfg.seeds["train_envs"] == [TRAIN_SEED_BASE + 1]  # fresh env rank, same seed block
+    s = Experiment(cfg, tmp_path / "scratch", resume=ckpt).setup()
     try:
         assert s.model.num_timesteps == ck == s.start_timesteps
         with open(out / "checkpoints" / f"rl_model_vecnormalize_{ck}_steps.pkl", "rb") as f:
@@ -388,11 +403,11 @@ def saved_ppo(tmp_path_factory):
     """A fresh (untrained) PPO saved as a run folder, built in-process (no training)."""
     out = tmp_path_factory.mktemp("saved") / "run"
     cfg = parse_cfg(["--n-envs", "1", "--env-kwargs", json.dumps(SHORT)])
-    s = train.prepare(cfg, out)
+    s = Experiment(cfg, out).setup()
     try:
-        common.save_model_atomic(s.model, out / "final_model.zip")
-        common.save_vecnormalize_atomic(s.model.get_vec_normalize_env(), out / "vecnormalize.pkl")
-        common.atomic_write_text(out / "config.yml", common.dump_yaml(cfg))
+        files.save_model_atomic(s.model, out / "final_model.zip")
+        files.save_vecnormalize_atomic(s.model.get_vec_normalize_env(), out / "vecnormalize.pkl")
+        files.atomic_write_text(out / "config.yml", files.dump_yaml(cfg.to_dict()))
     finally:
         s.close()
     return out
@@ -412,8 +427,8 @@ def test_load_agent_finds_normalisation_and_config(saved_ppo, tmp_path):
     (d / "vecnormalize.pkl").write_bytes(b"")
     (d / "best_model_vecnormalize.pkl").write_bytes(b"")
     (d / "rl_model_vecnormalize_64_steps.pkl").write_bytes(b"")
-    assert common.find_companion(d / "best_model.zip")[0] == d / "best_model_vecnormalize.pkl"
-    assert common.find_companion(d / "rl_model_64_steps.zip")[0] == d / "rl_model_vecnormalize_64_steps.pkl"
+    assert files.find_companion(d / "best_model.zip")[0] == d / "best_model_vecnormalize.pkl"
+    assert files.find_companion(d / "rl_model_64_steps.zip")[0] == d / "rl_model_vecnormalize_64_steps.pkl"
 
 
 def test_load_agent_errors(saved_ppo, tmp_path):
@@ -466,3 +481,195 @@ def test_resume_errors(saved_ppo, tmp_path, capsys):
     with zipfile.ZipFile(saved_ppo / "final_model.zip") as z:
         assert json.loads(z.read("data"))["num_timesteps"] == 0
     assert (saved_ppo / "config.yml").read_text() == before  # failed resumes leave the run untouched
+
+
+# ---------------------------------------------------------------------------------- typed config, bundled agents
+def cli_error(argv, capsys) -> str:
+    with pytest.raises(SystemExit) as exc:
+        train.main(argv)
+    assert exc.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_config_rejects_unknown_keys(tmp_path, capsys):
+    good = parse_cfg(["--n-envs", "1"]).to_dict()
+    assert RunConfig.from_dict(good).to_dict() == good  # the round trip of RUN/config.yml
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) 'n_timestep' in x\.yml; allowed: algo, env_id"):
+        RunConfig.from_dict({**good, "n_timestep": 5}, "x.yml")
+    with pytest.raises(ConfigError, match=r"'eval_freqq' in config: training; allowed: eval_freq, eval_episodes"):
+        RunConfig.from_dict({**good, "training": {**good["training"], "eval_freqq": 1}})
+    with pytest.raises(ConfigError, match="missing hyperparams"):
+        RunConfig.from_dict({k: v for k, v in good.items() if k != "hyperparams"})
+    path = tmp_path / "config.yml"
+    path.write_text(files.dump_yaml({**good, "n_timestep": 5}))
+    assert "unknown key(s) 'n_timestep'" in cli_error(["--config", str(path), "--config-only"], capsys)
+
+
+@pytest.mark.parametrize("algo, override, bad, allowed", [
+    ("ppo", "n_step=128", "n_step", "n_steps"),
+    ("sac", "n_epochs=3", "n_epochs", "gradient_steps"),
+    ("ppo", "policy_kwargs={net_archh: [8]}", "net_archh", "net_arch"),
+])
+def test_unknown_hyperparameter_fails_at_validation(algo, override, bad, allowed, capsys):
+    """Before: accepted by --config-only, and a TypeError only once the model was built."""
+    err = cli_error(["--algo", algo, "--hyperparams", override, "--config-only"], capsys)
+    assert f"unknown {algo}" in err and bad in err and allowed in err
+
+
+def test_default_action_mode_is_the_envs():
+    from balance_env.env import BalanceEnv
+
+    assert inspect.signature(BalanceEnv).parameters["action_mode"].default == DEFAULT_ACTION_MODE
+
+
+def test_bundled_agents_by_name(tmp_path):
+    bundled = bundled_agents()
+    assert set(bundled) >= {"stand_residual_ppo", "walk_gains_ppo", "walk_residual_ppo"}
+    assert all(p.name == "model.zip" and p.is_file() for p in bundled.values())
+    agent = load_agent("ppo:stand_residual_ppo")
+    assert agent.path == bundled["stand_residual_ppo"] and (agent.env_id, agent.action_mode) == (STAND, "residual")
+    with pytest.raises(FileNotFoundError, match="bundled agents: stand_residual_ppo"):
+        load_agent("ppo:no_such_agent")
+
+
+def test_load_agent_without_config_needs_the_action_mode(saved_ppo, tmp_path):
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for name in ("final_model.zip", "vecnormalize.pkl"):
+        shutil.copy(saved_ppo / name, bare / name)
+    with pytest.raises(ValueError, match="no config.yml.*pass the model's action_mode"):
+        load_agent(f"ppo:{bare / 'final_model.zip'}")
+    with pytest.raises(ValueError, match="unknown action_mode 'nope'"):
+        load_agent(f"ppo:{bare / 'final_model.zip'}", action_mode="nope")
+    agent = load_agent(f"ppo:{bare}", action_mode="residual", env_kwargs=SHORT, env_id=STAND)
+    assert agent.path == bare / "final_model.zip" and agent.vecnormalize is not None and agent.config is None
+    env = agent.make_env()
+    try:
+        obs, _ = env.reset(seed=1)
+        assert agent.predict(obs).shape == env.action_space.shape
+    finally:
+        env.close()
+    wrong = load_agent(f"ppo:{bare}", action_mode="gains", env_id=STAND)
+    with pytest.raises(ValueError, match="action_space has shape"):
+        wrong.make_env()
+    with pytest.raises(ValueError, match="conflicts with"):
+        load_agent(f"ppo:{saved_ppo / 'final_model.zip'}", action_mode="gains")
+
+
+# ---------------------------------------------------------------------------------- run files (issue 11 §4)
+def _tree(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None) for p in sorted(folder.rglob("*"))}
+
+
+def test_force_moves_the_old_run_aside(tiny_run, tmp_path):
+    """Before: the old run's checkpoints, best model and logs stayed under the new config.yml."""
+    out = tmp_path / "run"
+    shutil.copytree(tiny_run("ppo", "residual"), out)
+    old = _tree(out)
+    assert "checkpoints/rl_model_512_steps.zip" in old and "best_model.zip" in old
+    run_train(["--algo", "ppo", "--action-mode", "gains", "--n-envs", "1", "--env-kwargs", json.dumps(SHORT),
+               "--timesteps", "64", "--hyperparams", "n_steps=64", "batch_size=64", "n_epochs=1", "--eval-freq", "0",
+               "--checkpoint-freq", "0", "--out", str(out), "--force"])
+    new = _tree(out)
+    assert not any(k.startswith(("checkpoints", "best_model", "evaluations", "eval")) for k in new), sorted(new)
+    assert sorted(k for k in new if k.startswith("monitor/")) == ["monitor/train_0.monitor.csv"]
+    assert yaml.safe_load(new["config.yml"])["action_mode"] == "gains"
+    (aside,) = tmp_path.glob("run.replaced-*")
+    assert _tree(aside) == old  # nothing lost
+    assert load_agent(f"ppo:{aside / 'best_model.zip'}").action_mode == "residual"
+
+
+def test_failed_resume_leaves_the_run_untouched(tmp_path, capsys):
+    """Before: config.yml and result.yml were rewritten, then the resumed SAC crashed on the
+    replay buffer's env count; a torn checkpoint left new monitor logs behind."""
+    out = tmp_path / "run"
+    cfg = parse_cfg(["--algo", "sac", "--action-mode", "gains", "--n-envs", "1", "--env-kwargs", json.dumps(SHORT),
+                     "--hyperparams", "save_replay_buffer=true", "buffer_size=1000", "policy_kwargs={net_arch: [16]}"])
+    s = Experiment(cfg, out).setup()
+    try:
+        s.save("completed", None, 1.0)
+        files.save_replay_buffer_atomic(s.model, out / "replay_buffer.pkl")
+        files.atomic_write_text(out / "config.yml", files.dump_yaml(cfg.to_dict()))
+    finally:
+        s.close()
+    torn = out / "checkpoints" / "rl_model_10_steps.zip"
+    torn.parent.mkdir()
+    with zipfile.ZipFile(out / "final_model.zip") as z, zipfile.ZipFile(torn, "w") as t:
+        t.writestr("data", z.read("data"))  # the step counter reads fine, the weights are gone
+    before = _tree(out)
+    err = cli_error(["--resume", str(out / "final_model.zip"), "--timesteps", "500", "--n-envs", "2"], capsys)
+    assert "replay_buffer.pkl was saved with 1 env(s); resume with --n-envs 1" in err
+    assert _tree(out) == before
+    assert f"{torn} is not a valid SB3 SAC model" in cli_error(["--resume", str(torn), "--timesteps", "500"], capsys)
+    assert _tree(out) == before
+
+
+class _Killed(BaseException):
+    """A kill in the middle of a write."""
+
+
+def test_checkpoints_are_written_atomically(tmp_path):
+    """Before: SB3's CheckpointCallback wrote the zip in place; a kill mid-write left a torn
+    rl_model_<N>_steps.zip that a resume would pick up."""
+    from stable_baselines3.common.callbacks import CheckpointCallback
+
+    out = tmp_path / "run"
+    cfg = parse_cfg(["--n-envs", "1", "--env-kwargs", json.dumps(SHORT), "--checkpoint-freq", "64", "--eval-freq", "0"])
+    s = Experiment(cfg, out).setup()
+    try:
+        (cb,) = [c for c in s.callbacks if isinstance(c, CheckpointCallback)]
+        cb.init_callback(s.model)
+        cb.n_calls, s.model.num_timesteps = cb.save_freq - 1, 64
+        cb.on_step()
+        good = out / "checkpoints" / "rl_model_64_steps.zip"
+        saved = good.read_bytes()
+
+        def killed_mid_write(path, *args, **kwargs):
+            Path(path).write_bytes(saved[: len(saved) // 2])
+            raise _Killed
+
+        s.model.save = killed_mid_write
+        cb.n_calls, s.model.num_timesteps = 2 * cb.save_freq - 1, 128
+        with pytest.raises(_Killed):
+            cb.on_step()
+    finally:
+        s.close()
+    assert good.read_bytes() == saved
+    assert sorted(p.name for p in (out / "checkpoints").glob("*.zip")) == ["rl_model_64_steps.zip"]
+    assert not list((out / "checkpoints").glob(".*.tmp"))
+
+
+def test_run_files_are_shared(tiny_run):
+    """Before: every run file had mode 0600 (tempfile.mkstemp's), whatever the umask."""
+    out = tiny_run("ppo", "residual")
+    mask = os.umask(0)
+    os.umask(mask)
+    names = ["config.yml", "result.yml", "final_model.zip", "vecnormalize.pkl", "best_model.zip",
+             "best_model_vecnormalize.pkl", "best_model.yml", "checkpoints/rl_model_512_steps.zip",
+             "checkpoints/rl_model_vecnormalize_512_steps.pkl"]
+    modes = {n: oct((out / n).stat().st_mode & 0o777) for n in names}
+    assert modes == {n: oct(0o666 & ~mask) for n in names}
+
+
+def test_versions_recorded_and_resume_refuses_to_mix_them(tiny_run, tmp_path, capsys):
+    import mujoco
+    import numba
+    import stable_baselines3
+
+    out = tmp_path / "run"
+    shutil.copytree(tiny_run("ppo", "residual"), out)
+    cfg = yaml.safe_load((out / "config.yml").read_text())
+    for name, mod in (("mujoco", mujoco), ("numpy", np), ("numba", numba), ("torch", torch),
+                      ("stable_baselines3", stable_baselines3)):
+        assert cfg["versions"][name] == str(mod.__version__), name
+    cfg["versions"]["mujoco"] = "0.0.1"
+    (out / "config.yml").write_text(files.dump_yaml(cfg))
+    before = _tree(out)
+    argv = ["--resume", str(out / "final_model.zip"), "--timesteps", "2048"]
+    err = cli_error(argv, capsys)
+    assert f"mujoco 0.0.1 -> {mujoco.__version__}" in err and "--allow-version-change" in err
+    assert _tree(out) == before
+    argv.append("--allow-version-change")
+    cfg2, _ = train.config_resume(train.build_parser().parse_args(argv), argv)
+    assert cfg2.resumed[-1]["version_changes"] == [f"mujoco 0.0.1 -> {mujoco.__version__}"]
+    assert cfg2.versions["mujoco"] == mujoco.__version__

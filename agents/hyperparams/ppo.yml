@@ -1,33 +1,42 @@
-# PPO hyperparameters for the balance_env ids, rl-zoo3 style: one entry per
-# "<env id>-<action mode>".  train.py reads the entry, applies the command-line
-# overrides (--timesteps, --n-envs, --hyperparams KEY=VALUE, --env-kwargs) and writes
-# the result to RUN/config.yml, which is what a rerun (--config) and a resume use.
+# PPO hyperparameters for the balance_env ids, in rl-baselines3-zoo's format.
+#
+# Entries: "<env id>" is the env's default action mode (residual) and is the entry
+# rl-zoo3 reads (python -m rl_zoo3.train --algo ppo --env balance_env/HOAP1Stand-v0
+# --gym-packages balance_env -conf balance_env/agents/hyperparams/ppo.yml); the other
+# modes are "<env id>-<action mode>" (train.py --action-mode MODE).  train.py reads the
+# entry, applies the command-line overrides (--timesteps, --n-envs, --hyperparams
+# KEY=VALUE, --env-kwargs) and writes the result to RUN/config.yml, which is what a rerun
+# (--config) and a resume use.
 #
 # Keys that are not PPO constructor arguments:
 #   n_timesteps  total environment steps of the run (all envs together)
-#   n_envs       parallel training envs (SubprocVecEnv when > 1, DummyVecEnv when 1)
-#   normalize    VecNormalize options: observations only by default (norm_reward: false);
-#                `false` turns normalisation off.  The stats are saved as vecnormalize.pkl
-#   zero_init    start as the pure method: the last layer of the mean action
-#                (policy.action_net) has zero weights and bias, so the deterministic
-#                action is exactly 0 and a zero action is the balancer unchanged, bit
-#                for bit.  Exploration starts small: log_std_init = -2 -> std 0.135.
-#                Off for joint_residual (no balancer inside; pure-RL baseline, standard
-#                SB3 init, log_std_init = -1).
+#   n_envs       parallel training envs (train.py: SubprocVecEnv when > 1)
+#   normalize    VecNormalize options: observations only (norm_reward: false); `false`
+#                turns normalisation off.  The stats are saved as vecnormalize.pkl
 #   env_kwargs   extra BalanceEnv arguments (merged under --env-kwargs)
-# policy_kwargs.activation_fn is a name: tanh, relu, elu, leaky_relu, gelu, silu.
-# learning_rate may be a number or "lin_<x>" (linear decay from x to 0).
+#   callback     balance_env.agents.callbacks.ZeroInitCallback = the zero-initialised
+#                start (train.py reads it as zero_init: true): the last layer of the mean
+#                action (policy.action_net) has zero weights and bias, so the
+#                deterministic action is exactly 0 and a zero action is the balancer
+#                unchanged, bit for bit.  Exploration starts small: log_std_init = -2 ->
+#                std 0.135.
+#   zero_init    (train.py only, never in an entry rl-zoo3 reads) the same, as a flag;
+#                false for joint_residual (no balancer inside; pure-RL baseline,
+#                standard SB3 init, log_std_init = -1).
+# policy_kwargs.activation_fn: SB3's default for PPO, tanh (train.py also takes a name:
+# tanh, relu, elu, leaky_relu, gelu, silu).  learning_rate may be "lin_<x>" (linear decay).
 #
-# Budgets: the balancer modes run ~400 env steps/s per core (1000-step, 10 s
-# episodes), the joint_residual mode ~2x faster; 1M steps on 8 envs is ~1 h wall.
+# Budgets: with a zero action the env steps at about 1,500 steps/s per core in the
+# balancer modes and 2,400 in joint_residual (README, "Environment throughput"; 1000-step,
+# 10 s episodes).  PPO training with its updates ran at 613 steps/s on 2 envs
+# (pretrained/walk_residual_ppo_600k), so 1M steps take about 30 min at that rate.
 
 _anchors:
-  ppo_method: &ppo_method           # the balancer modes: a small correction of a working method
+  ppo_common: &ppo_common           # PPO arguments and rl-zoo3's own keys only
     policy: MlpPolicy
     n_timesteps: 1000000
     n_envs: 8
     normalize: {norm_obs: true, norm_reward: false}
-    zero_init: true
     n_steps: 512                    # x 8 envs = 4096 steps per update (4 episodes)
     batch_size: 256
     n_epochs: 10
@@ -41,21 +50,22 @@ _anchors:
     env_kwargs: {}
     policy_kwargs:
       net_arch: {pi: [256, 256], vf: [256, 256]}
-      activation_fn: tanh
       log_std_init: -2.0
       ortho_init: true
+  ppo_method: &ppo_method           # the balancer modes: a small correction of a working method
+    <<: *ppo_common
+    callback: balance_env.agents.callbacks.ZeroInitCallback
   ppo_pure_rl: &ppo_pure_rl         # joint_residual: no balancer, RL from the open-loop pattern
-    <<: *ppo_method
+    <<: *ppo_common
     n_timesteps: 3000000
     zero_init: false
     policy_kwargs:
       net_arch: {pi: [256, 256], vf: [256, 256]}
-      activation_fn: tanh
       log_std_init: -1.0
       ortho_init: true
 
 # ---------------------------------------------------------------- standing, pushes 0.25-1.0 J_cap
-balance_env/HOAP1Stand-v0-residual:
+balance_env/HOAP1Stand-v0:          # action mode residual (the default; rl-zoo3 reads this one)
   <<: *ppo_method
 balance_env/HOAP1Stand-v0-gains:
   <<: *ppo_method
@@ -68,7 +78,7 @@ balance_env/HOAP1Stand-v0-joint_residual:
   <<: *ppo_pure_rl
 
 # ---------------------------------------------------------------- walking, pushes 0.1-0.4 J_cap
-balance_env/HOAP1Walk-v0-residual:
+balance_env/HOAP1Walk-v0:           # action mode residual (the default; rl-zoo3 reads this one)
   <<: *ppo_method
   n_timesteps: 2000000
 balance_env/HOAP1Walk-v0-gains:

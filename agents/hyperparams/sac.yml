@@ -1,32 +1,33 @@
-# SAC hyperparameters for the balance_env ids, rl-zoo3 style: one entry per
+# SAC hyperparameters for the balance_env ids, in rl-baselines3-zoo's format: "<env id>"
+# is the default action mode (residual) and the entry rl-zoo3 reads, the other modes are
 # "<env id>-<action mode>" (see ppo.yml for how train.py uses them).
 #
 # Keys that are not SAC constructor arguments:
 #   n_timesteps, n_envs, normalize, env_kwargs   as in ppo.yml
-#   zero_init    start as the pure method: the actor's mean layer (actor.mu) has zero
-#                weights and bias, so the deterministic action tanh(0) = 0 exactly, and
-#                the log-std layer (actor.log_std) has zero weights and bias =
+#   callback     balance_env.agents.callbacks.ZeroInitCallback = the zero-initialised
+#                start (train.py: zero_init: true): the actor's mean layer (actor.mu) has
+#                zero weights and bias, so the deterministic action tanh(0) = 0 exactly,
+#                and the log-std layer (actor.log_std) has zero weights and bias =
 #                policy_kwargs.log_std_init (-2 -> std 0.135 before the tanh).  SB3
-#                itself uses log_std_init only with gSDE; train.py applies it here.
-#                Off for joint_residual (pure-RL baseline, standard SB3 init).
-#   warmup       "policy": the first learning_starts steps are collected with the
-#                (zero-initialised, small-noise) policy, i.e. near the pure method;
-#                "random": SB3's default, uniform random actions in [-1, 1].
-#   save_replay_buffer  also save the replay buffer with checkpoints and the final model
-#                (needed for an exact --resume; ~0.5 GB per 1M transitions).  Without it
-#                a resumed SAC run first refills learning_starts transitions with the
-#                current policy before it trains again.
-# policy_kwargs.activation_fn is a name: tanh, relu, elu, leaky_relu, gelu, silu.
+#                itself uses log_std_init only with gSDE; the callback applies it here.
+#   zero_init    (train.py only) the same as a flag; false for joint_residual (pure-RL
+#                baseline, standard SB3 init).
+#   warmup       (train.py only) "policy": the first learning_starts steps are collected
+#                with the (zero-initialised, small-noise) policy, i.e. near the pure
+#                method; "random": SB3's default, uniform random actions in [-1, 1].
+#                Default: "policy" with zero_init.  rl-zoo3 always warms up at random.
+#   save_replay_buffer  (train.py only) also save the replay buffer with checkpoints and
+#                the final model (needed for an exact --resume; ~0.5 GB per 1M
+#                transitions).  Without it a resumed SAC run first refills
+#                learning_starts transitions with the current policy before it trains.
+# policy_kwargs.activation_fn: SB3's default for SAC, relu.
 
 _anchors:
-  sac_method: &sac_method
+  sac_common: &sac_common           # SAC arguments and rl-zoo3's own keys only
     policy: MlpPolicy
     n_timesteps: 500000
     n_envs: 4
     normalize: {norm_obs: true, norm_reward: false}
-    zero_init: true
-    warmup: policy
-    save_replay_buffer: false
     learning_rate: 3.0e-4
     buffer_size: 500000
     learning_starts: 5000
@@ -39,20 +40,20 @@ _anchors:
     env_kwargs: {}
     policy_kwargs:
       net_arch: [256, 256]
-      activation_fn: relu
       log_std_init: -2.0
+  sac_method: &sac_method
+    <<: *sac_common
+    callback: balance_env.agents.callbacks.ZeroInitCallback
   sac_pure_rl: &sac_pure_rl
-    <<: *sac_method
+    <<: *sac_common
     n_timesteps: 1500000
     zero_init: false
-    warmup: random
     learning_starts: 10000
     policy_kwargs:
       net_arch: [256, 256]
-      activation_fn: relu
 
 # ---------------------------------------------------------------- standing, pushes 0.25-1.0 J_cap
-balance_env/HOAP1Stand-v0-residual:
+balance_env/HOAP1Stand-v0:          # action mode residual (the default; rl-zoo3 reads this one)
   <<: *sac_method
 balance_env/HOAP1Stand-v0-gains:
   <<: *sac_method
@@ -65,7 +66,7 @@ balance_env/HOAP1Stand-v0-joint_residual:
   <<: *sac_pure_rl
 
 # ---------------------------------------------------------------- walking, pushes 0.1-0.4 J_cap
-balance_env/HOAP1Walk-v0-residual:
+balance_env/HOAP1Walk-v0:           # action mode residual (the default; rl-zoo3 reads this one)
   <<: *sac_method
   n_timesteps: 1000000
 balance_env/HOAP1Walk-v0-gains:

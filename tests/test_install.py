@@ -1,0 +1,94 @@
+"""A fresh, non-editable install works from another directory (issue 11, acceptance).
+
+A clone of this repository (its committed HEAD) is pip-installed with the ``rl`` extra
+into a new venv (no ``--system-site-packages``: a missing dependency must show), and from
+an unrelated folder: ``gym.make`` of both ids, ``balance-evaluate --suite stand-levels
+--episodes 1``, ``balance-train --timesteps 2048``, and loading every bundled agent.
+
+pip may reuse the machine's cache and the CPU torch wheel on disk (it is installed first,
+pinned to the running version, so pip never pulls a CUDA build).  About 3-5 min on two
+cores; ``BALANCE_ENV_SKIP_INSTALL_TEST=1`` skips it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.slow
+
+CHECK_ENVS = """
+import sys
+import gymnasium as gym
+import numpy as np
+import balance_env
+assert "site-packages" in balance_env.__file__, balance_env.__file__
+for env_id in (balance_env.STAND_ID, balance_env.WALK_ID):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert obs.shape == env.observation_space.shape and not term
+    env.close()
+print("envs ok")
+"""
+
+CHECK_AGENTS = """
+import numpy as np
+from balance_env.agents import bundled_agents, load_agent
+import balance_env.agents
+assert "site-packages" in balance_env.agents.__file__, balance_env.agents.__file__
+names = bundled_agents()
+assert len(names) >= 3, names
+for name in names:
+    agent = load_agent(f"ppo:{name}")
+    env = agent.make_env()
+    obs, _ = env.reset(seed=1)
+    assert agent.predict(obs).shape == env.action_space.shape
+    env.close()
+print("agents ok:", ", ".join(names))
+"""
+
+
+def _run(cmd, cwd, env, timeout=900):
+    t0 = time.perf_counter()
+    proc = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{cmd} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+    print(f"{time.perf_counter() - t0:7.1f} s  {' '.join(str(c) for c in cmd[:4])}")
+    return proc
+
+
+def test_fresh_non_editable_install_works_elsewhere(tmp_path):
+    if os.environ.get("BALANCE_ENV_SKIP_INSTALL_TEST"):
+        pytest.skip("BALANCE_ENV_SKIP_INSTALL_TEST is set")
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("needs git and a git checkout to clone")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
+    env.update(MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               MKL_NUM_THREADS="1", PIP_DISABLE_PIP_VERSION_CHECK="1")
+    clone, venv, elsewhere = tmp_path / "clone", tmp_path / "venv", tmp_path / "elsewhere"
+    _run(["git", "clone", "-q", "--no-hardlinks", ROOT, clone], tmp_path, env)
+    base = getattr(sys, "_base_executable", sys.executable)
+    _run([base, "-m", "venv", venv], tmp_path, env)
+    py, bin_ = venv / "bin" / "python", venv / "bin"
+    env["PATH"] = f"{bin_}{os.pathsep}{env.get('PATH', '')}"
+    _run([py, "-m", "pip", "install", "-q", f"torch=={torch.__version__.split('+')[0]}"], tmp_path, env)
+    _run([py, "-m", "pip", "install", "-q", f"{clone}[rl]"], tmp_path, env)
+    shutil.rmtree(clone)  # nothing may still point into the source tree
+    elsewhere.mkdir()
+    assert "envs ok" in _run([py, "-c", CHECK_ENVS], elsewhere, env).stdout
+    _run([bin_ / "balance-evaluate", "--suite", "stand-levels", "--episodes", "1", "--out", elsewhere / "results"],
+         elsewhere, env)
+    assert any((elsewhere / "results").rglob("*"))
+    _run([bin_ / "balance-train", "--timesteps", "2048", "--out", elsewhere / "run", "--no-progress", "--verbose", "0"],
+         elsewhere, env)
+    assert (elsewhere / "run" / "final_model.zip").is_file() and (elsewhere / "run" / "config.yml").is_file()
+    assert "agents ok" in _run([py, "-c", CHECK_AGENTS], elsewhere, env).stdout
