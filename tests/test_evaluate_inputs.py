@@ -301,3 +301,12 @@ def test_resume_refuses_a_retrained_agent_under_the_same_name(tmp_path):
                                                                                      "ppo:b": "3" * 16}
     with pytest.raises(BalanceEnvError, match="ppo:b"):
         folder({"ppo:b": "4" * 16}).open(resume=True)
+    other = make_manifest("stand-levels", 0, 1, scenarios, h, {"action_mode": "residual", "env_kwargs": None}, {})
+    with pytest.raises(BalanceEnvError, match="agent options"):
+        ResultsFolder(tmp_path / "s", other, scenarios).open(resume=True)
+
+
+def test_an_output_path_that_is_a_file_is_an_error(capsys, tmp_path):
+    (tmp_path / "f").write_text("x")
+    rc, _, err = _main(capsys, "--controllers", "open_loop", "--out", str(tmp_path / "f" / "sub"))
+    assert rc == 2 and "is not a folder" in err and "Traceback" not in err

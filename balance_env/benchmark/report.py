@@ -72,7 +72,8 @@ def legend(suite: str, folder: Path | str | None = None, plots: bool = True) -> 
         text = ("Cells: the largest single push survived (N·s), by bisection to 0.05 N·s, over 16 push "
                 "directions: their minimum and mean.")
     else:
-        unit = "× J_cap (the capture impulse of the push direction)" if suite.startswith("stand") else "N·s"
+        unit = ("multiples of J_cap, the capture impulse of the push's direction" if suite.startswith("stand")
+                else "push impulse in N·s")
         text = (f"Cells: fall rate [95 % Wilson interval] (n = episodes) per push level ({unit}). "
                 "critical: the level where the fall rate crosses 50 % (linear interpolation between levels; "
                 "'> max': never).")

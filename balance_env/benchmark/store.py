@@ -170,8 +170,13 @@ class ResultsFolder:
     def open(self, resume: bool) -> list[dict]:
         """Check the folder against the manifest; the records already there (``resume``)."""
         d, new = self.folder, self.manifest
-        if d.exists() and not d.is_dir():
-            raise BalanceEnvFileError(f"{d} exists and is not a folder")
+        base = d
+        while not base.exists() and base != base.parent:
+            base = base.parent
+        if not base.is_dir():
+            raise BalanceEnvFileError(f"{base} is not a folder: cannot hold results ({d})")
+        if not os.access(base, os.W_OK):
+            raise BalanceEnvFileError(f"{base} is not writable: cannot hold results ({d})")
         if self.manifest_path.exists():
             old = self._read_manifest()
             if not resume:
