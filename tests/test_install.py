@@ -1,7 +1,7 @@
 """A fresh, non-editable install works from another directory (issue 11, acceptance).
 
-A clone of this repository (its committed HEAD) is pip-installed with the ``rl`` extra
-into a new venv (no ``--system-site-packages``: a missing dependency must show), and from
+A clone of this repository (its committed HEAD) is pip-installed with the ``rl`` and
+``plots`` extras (the agents; evaluate's PNG plots) into a new venv (no ``--system-site-packages``: a missing dependency must show), and from
 an unrelated folder: ``gym.make`` of both ids, ``balance-evaluate --suite stand-levels
 --episodes 1``, ``balance-train --timesteps 2048``, and loading every bundled agent.
 
@@ -81,7 +81,7 @@ def test_fresh_non_editable_install_works_elsewhere(tmp_path):
     py, bin_ = venv / "bin" / "python", venv / "bin"
     env["PATH"] = f"{bin_}{os.pathsep}{env.get('PATH', '')}"
     _run([py, "-m", "pip", "install", "-q", f"torch=={torch.__version__.split('+')[0]}"], tmp_path, env)
-    _run([py, "-m", "pip", "install", "-q", f"{clone}[rl]"], tmp_path, env)
+    _run([py, "-m", "pip", "install", "-q", f"{clone}[rl,plots]"], tmp_path, env)
     shutil.rmtree(clone)  # nothing may still point into the source tree
     elsewhere.mkdir()
     assert "envs ok" in _run([py, "-c", CHECK_ENVS], elsewhere, env).stdout
