@@ -205,9 +205,9 @@ def test_sigint_stops_a_background_run_and_keeps_its_episodes(tmp_path):
         proc.communicate()
         pytest.fail("evaluate ignored SIGINT")
     assert proc.returncode == 130 and "--resume" in err and "Traceback" not in err
-    n = ep.read_text().count("\n")
-    assert 2 <= n < 20
-    assert all(json.loads(x)["controller"] == "open_loop" for x in ep.read_text().splitlines())
+    complete = ep.read_text().split("\n")[:-1]  # (a line torn by the interrupt would be discarded on --resume)
+    assert 2 <= len(complete) < 20
+    assert all(json.loads(x)["controller"] == "open_loop" for x in complete)
 
 
 def test_table_header_says_how_to_read_it(capsys, done):
