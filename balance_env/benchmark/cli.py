@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import json
+import multiprocessing as mp
 import os
 import signal
 import sys
@@ -87,8 +88,6 @@ def _map(tasks: list, workers: int, backend: str) -> Iterator:
         for t in tasks:
             yield _task(t)
         return
-    import multiprocessing as mp
-
     # fork where the platform has it: workers start in milliseconds instead of re-importing
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     with ctx.Pool(workers, initializer=_ignore_sigint) as pool:
