@@ -1,13 +1,14 @@
 """A fresh, non-editable install works from another directory (issue 11, acceptance).
 
 A clone of this repository (its committed HEAD) is pip-installed with the ``rl`` and
-``plots`` extras (the agents; evaluate's PNG plots) into a new venv (no ``--system-site-packages``: a missing dependency must show), and from
-an unrelated folder: ``gym.make`` of both ids, ``balance-evaluate --suite stand-levels
---episodes 1``, ``balance-train --timesteps 2048``, and loading every bundled agent.
+``plots`` extras (the agents; evaluate's PNG plots) into a new venv (no
+``--system-site-packages``: a missing dependency must show), and from an unrelated
+folder: ``gym.make`` of both ids, ``balance-evaluate --suite stand-levels --episodes 1``,
+``balance-train --timesteps 2048``, and loading every bundled agent.
 
 pip may reuse the machine's cache and the CPU torch wheel on disk (it is installed first,
-pinned to the running version, so pip never pulls a CUDA build).  About 3-5 min on two
-cores; ``BALANCE_ENV_SKIP_INSTALL_TEST=1`` skips it.
+pinned to the running version, so pip never pulls a CUDA build).  About 2 min on a loaded
+2-core machine; ``BALANCE_ENV_SKIP_INSTALL_TEST=1`` skips it.
 """
 
 from __future__ import annotations
@@ -62,7 +63,8 @@ def _run(cmd, cwd, env, timeout=900):
     t0 = time.perf_counter()
     proc = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, f"{cmd} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
-    print(f"{time.perf_counter() - t0:7.1f} s  {' '.join(str(c) for c in cmd[:4])}")
+    shown = [Path(str(c)).name if i == 0 else str(c) for i, c in enumerate(cmd[:4])]
+    print(f"{time.perf_counter() - t0:7.1f} s  {' '.join(shown[:2] if '-c' in shown else shown)}")
     return proc
 
 
