@@ -55,6 +55,11 @@ def get_algo_class(algo: str):
     """``"ppo"`` → ``stable_baselines3.PPO``; ``"sac"`` → ``BalanceSAC`` (a SAC)."""
     algo = check_algo(algo)
     if algo not in _ALGO_CACHE:
+        try:
+            import stable_baselines3  # noqa: F401
+            import torch  # noqa: F401
+        except ImportError as exc:
+            raise ImportError(f"the RL agents need the rl extra (pip install 'balance_env[rl]'): {exc}") from exc
         if algo == "ppo":
             from stable_baselines3 import PPO
 

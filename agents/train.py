@@ -209,7 +209,7 @@ def config_new(args, argv) -> RunConfig:
             key = hyperparams_key(env_id, mode, yaml.safe_load(f))
     except (KeyError, OSError, ValueError) as exc:
         raise ConfigError(str(exc)) from exc
-    hp_file = str(path.resolve()) if args.hyperparams_file else f"balance_env/agents/hyperparams/{algo}.yml"
+    hp_file = str(path.resolve()) if args.hyperparams_file else f"balance_env.agents:hyperparams/{algo}.yml"
     cfg = RunConfig(algo=algo, env_id=env_id, action_mode=mode, seed=seed, n_timesteps=hp.pop("n_timesteps"),
                     n_envs=hp.pop("n_envs"), env_kwargs=hp.pop("env_kwargs") or {}, hyperparams=hp,
                     source={"hyperparams_file": hp_file, "key": key})

@@ -2,7 +2,8 @@
 #
 # Entries: "<env id>" is the env's default action mode (residual) and is the entry
 # rl-zoo3 reads (python -m rl_zoo3.train --algo ppo --env balance_env/HOAP1Stand-v0
-# --gym-packages balance_env -conf balance_env/agents/hyperparams/ppo.yml); the other
+# --gym-packages balance_env -conf agents/hyperparams/ppo.yml; installed, the folder is
+# balance_env.agents.hparams.HYPERPARAMS_DIR); the other
 # modes are "<env id>-<action mode>" (train.py --action-mode MODE).  train.py reads the
 # entry, applies the command-line overrides (--timesteps, --n-envs, --hyperparams
 # KEY=VALUE, --env-kwargs) and writes the result to RUN/config.yml, which is what a rerun
