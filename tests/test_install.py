@@ -25,8 +25,6 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 
-pytestmark = pytest.mark.slow
-
 CHECK_ENVS = """
 import sys
 import gymnasium as gym
@@ -68,6 +66,7 @@ def _run(cmd, cwd, env, timeout=900):
     return proc
 
 
+@pytest.mark.slow
 def test_fresh_non_editable_install_works_elsewhere(tmp_path):
     if os.environ.get("BALANCE_ENV_SKIP_INSTALL_TEST"):
         pytest.skip("BALANCE_ENV_SKIP_INSTALL_TEST is set")
@@ -94,3 +93,16 @@ def test_fresh_non_editable_install_works_elsewhere(tmp_path):
          elsewhere, env)
     assert (elsewhere / "run" / "final_model.zip").is_file() and (elsewhere / "run" / "config.yml").is_file()
     assert "agents ok" in _run([py, "-c", CHECK_AGENTS], elsewhere, env).stdout
+
+
+def test_every_subpackage_is_listed_in_pyproject():
+    """pyproject.toml lists the packages by hand (the package-dir mapping of agents/ rules out
+    automatic discovery): a new subpackage of balance_env must be added there."""
+    import tomllib
+
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(cfg["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "balance_env").rglob("__init__.py")
+             if "__pycache__" not in p.parts}
+    assert found | {"balance_env.agents"} == listed
+    assert cfg["package-dir"] == {"balance_env.agents": "agents"}
