@@ -295,6 +295,11 @@ def config_resume(args, argv) -> tuple[RunConfig, Path]:
     if cfg.n_timesteps <= done:
         raise ConfigError(f"{ckpt} has already done {done} steps >= the run's total {cfg.n_timesteps}; "
                           f"pass a larger --timesteps (the total to reach)")
+    result_path = cfg_path.parent / "result.yml"
+    try:
+        prev["result"] = yaml.safe_load(result_path.read_text()) if result_path.is_file() else None
+    except (OSError, yaml.YAMLError):
+        prev["result"] = None  # informational only
     cfg.resumed.append({"from": str(ckpt.resolve()), "at_timesteps": done, "command": _command(argv),
                         "previous": prev, "time": _now(), **({"version_changes": changed} if changed else {})})
     cfg.versions = now

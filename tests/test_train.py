@@ -312,6 +312,7 @@ def test_resume_continues_counter_optimiser_and_normalisation(algo, tiny_run, tm
     argv = ["--resume", str(ckpt), "--timesteps", str(first + ck)]
     cfg, run_dir = train.config_resume(train.build_parser().parse_args(argv), argv)
     assert run_dir == out and cfg.resumed[-1]["at_timesteps"] == ck
+    assert cfg.resumed[-1]["previous"]["result"]["status"] == "completed"  # the replaced result.yml is kept
     assert cfg.seeds["train_envs"] == [TRAIN_SEED_BASE + 1]  # fresh env rank, same seed block
     s = Experiment(cfg, tmp_path / "scratch", resume=ckpt).setup()
     try:
