@@ -91,6 +91,13 @@ def check_hyperparams(algo: str, hp: dict) -> None:
     if hp.get("policy", "MlpPolicy") != "MlpPolicy":
         raise BalanceEnvValueError(f"policy must be 'MlpPolicy' (observations are flat vectors), got "
                                    f"{hp['policy']!r}")
+    for key in ("zero_init", "save_replay_buffer"):
+        if key in hp and not isinstance(hp[key], bool):
+            raise BalanceEnvTypeError(f"{key} must be true or false, got {hp[key]!r}")
+    if hp.get("warmup", "random") not in ("policy", "random"):
+        raise BalanceEnvValueError(f"warmup must be 'policy' or 'random', got {hp['warmup']!r}")
+    if algo != "sac" and ("warmup" in hp or "save_replay_buffer" in hp):
+        raise BalanceEnvValueError("warmup and save_replay_buffer apply to sac only")
     pk = hp.get("policy_kwargs") or {}
     if not isinstance(pk, dict):
         raise BalanceEnvTypeError(f"policy_kwargs must be a mapping, got {pk!r}")

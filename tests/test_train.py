@@ -506,15 +506,17 @@ def test_config_rejects_unknown_keys(tmp_path, capsys):
     assert "unknown key(s) 'n_timestep'" in cli_error(["--config", str(path), "--config-only"], capsys)
 
 
-@pytest.mark.parametrize("algo, override, bad, allowed", [
-    ("ppo", "n_step=128", "n_step", "n_steps"),
-    ("sac", "n_epochs=3", "n_epochs", "gradient_steps"),
-    ("ppo", "policy_kwargs={net_archh: [8]}", "net_archh", "net_arch"),
+@pytest.mark.parametrize("algo, override, message, allowed", [
+    ("ppo", "n_step=128", "unknown ppo hyperparameter(s) n_step; allowed:", "n_steps"),
+    ("sac", "n_epochs=3", "unknown sac hyperparameter(s) n_epochs; allowed:", "gradient_steps"),
+    ("ppo", "policy_kwargs={net_archh: [8]}", "unknown ppo policy_kwargs net_archh; allowed:", "net_arch"),
+    ("sac", "warmup=sometimes", "warmup must be 'policy' or 'random', got 'sometimes'", ""),
+    ("ppo", "zero_init=yes please", "zero_init must be true or false, got 'yes please'", ""),
 ])
-def test_unknown_hyperparameter_fails_at_validation(algo, override, bad, allowed, capsys):
+def test_unknown_hyperparameter_fails_at_validation(algo, override, message, allowed, capsys):
     """Before: accepted by --config-only, and a TypeError only once the model was built."""
     err = cli_error(["--algo", algo, "--hyperparams", override, "--config-only"], capsys)
-    assert f"unknown {algo}" in err and bad in err and allowed in err
+    assert message in err and allowed in err.partition(message)[2]
 
 
 def test_default_action_mode_is_the_envs():
