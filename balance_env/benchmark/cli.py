@@ -50,7 +50,7 @@ from ..fileio import atomic_write
 from ..plots import plot_envelope, plot_fall_rates
 from .report import report
 from .runner import agent_fingerprint, bundled_controllers, check_controller, envelope_search, is_agent, run_episode
-from .stats import summarize
+from .stats import DEFAULT_REFERENCE, summarize
 from .store import ResultsFolder, make_manifest
 from .suites import SUITES, Scenario, make_suite, scenario_hash
 
@@ -131,7 +131,8 @@ def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict
 
 
 def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: int, episodes: int, workers: int,
-             backend: str, plots: bool, progress: bool, agent_options: dict) -> dict:
+             backend: str, plots: bool, progress: bool, agent_options: dict,
+             reference: str | None = DEFAULT_REFERENCE) -> dict:
     scenarios, h = folder.scenarios, folder.manifest["scenario_hash"]
     done = list(folder.records)
     have = {(r["controller"], r["index"]) for r in done}
@@ -154,7 +155,7 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
                 bar.update(1)
     if bar is not None:
         bar.close()
-    summary = summarize([r for r in done if r["controller"] in controllers], h)
+    summary = summarize([r for r in done if r["controller"] in controllers], h, reference)
     summary["controllers"] = {c: summary["controllers"][c] for c in controllers if c in summary["controllers"]}
     summary.update(suite=suite, seed=seed, episodes=episodes, wall_s=time.perf_counter() - t0)
     text = report(summary, suite, seed, h, folder.folder, plots)
@@ -169,10 +170,12 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
 
 def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int, seed: int, out: Path,
                workers: int = 1, resume: bool = False, backend: str = "process", plots: bool = False,
-               progress: bool = False, agent_options: dict | None = None) -> dict[str, dict]:
+               progress: bool = False, agent_options: dict | None = None,
+               reference: str | None = DEFAULT_REFERENCE) -> dict[str, dict]:
     """Run every suite with its controllers; every folder is checked before anything runs.
 
-    ``controllers`` maps each suite to its controller list.  Returns the summaries."""
+    ``controllers`` maps each suite to its controller list; every other controller is
+    compared paired with ``reference`` where it runs too.  Returns the summaries."""
     agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
     folders = []
     for s in suites:
@@ -182,7 +185,8 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
         folder = ResultsFolder(Path(out) / s, manifest, scenarios)
         folder.open(resume)
         folders.append((s, folder))
-    return {s: _run_one(folder, s, controllers[s], seed, episodes, workers, backend, plots, progress, agent_options)
+    return {s: _run_one(folder, s, controllers[s], seed, episodes, workers, backend, plots, progress, agent_options,
+                        reference)
             for s, folder in folders}
 
 
@@ -195,6 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "cog_jacobian_world, cog_jacobian_guarded, joint_residual, ppo:PATH, sac:PATH, ppo:NAME "
                          "(a bundled agent) (default: open_loop, cog_jacobian and the bundled agents)")
     ap.add_argument("--episodes", type=int, default=4, help="episodes per level (level suites) or in all (default 4)")
+    ap.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="NAME",
+                    help=f"the controller the others are compared with, paired on the same scenarios (fall-rate "
+                         f"difference, bootstrap interval, McNemar p) (default {DEFAULT_REFERENCE})")
     ap.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
     ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
@@ -228,6 +235,9 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
         per_suite = {s: given for s in suites}
     for c in dict.fromkeys(c for cs in per_suite.values() for c in cs):
         check_controller(c, agent_options["action_mode"])
+    if args.reference != DEFAULT_REFERENCE and not any(args.reference in cs for cs in per_suite.values()):
+        raise BalanceEnvValueError(f"--reference {args.reference!r} is not among the controllers "
+                                   f"({', '.join(dict.fromkeys(c for cs in per_suite.values() for c in cs))})")
     if any(v is not None for v in agent_options.values()) and not any(
             is_agent(c) for cs in per_suite.values() for c in cs):
         raise BalanceEnvValueError("--agent-action-mode/--agent-env-kwargs apply to agents, but no ALGO:PATH "
@@ -248,7 +258,7 @@ def main(argv=None) -> int:
     try:
         suites, per_suite, agent_options = _prepare(args)
         run_suites(suites, per_suite, args.episodes, args.seed, args.out, args.workers, args.resume,
-                   args.backend, not args.no_plots, not args.quiet, agent_options)
+                   args.backend, not args.no_plots, not args.quiet, agent_options, args.reference)
     except BalanceEnvError as exc:
         print(f"{ap.prog}: error: {exc}", file=sys.stderr)
         return 2

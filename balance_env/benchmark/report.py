@@ -31,8 +31,23 @@ def _names(controllers) -> dict[str, str]:
     return {c: (s if counts[s] == 1 else c) for c, s in short.items()}
 
 
+def _p(p: float) -> str:
+    return f"{p:.2g}" if p < 0.01 else f"{p:.2f}"
+
+
+def _delta(d: dict) -> str:
+    return f"{d['delta']:+.2f} [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}]"
+
+
+def _rate(row: dict) -> str:
+    return f"{row['fall_rate']:.2f} [{row['ci95'][0]:.2f}, {row['ci95'][1]:.2f}] (n={row['episodes']})"
+
+
 def markdown_table(summary: dict, suite: str) -> str:
-    """The summary as a Markdown table (fall rate with its 95 % Wilson interval)."""
+    """The summary as a Markdown table: per controller the fall rate over all episodes
+    with its 95 % Wilson interval, the paired difference with the reference controller
+    (bootstrap 95 % interval) and McNemar's exact p (b:c the discordant scenarios),
+    then per push level the fall rate (and its Δ, p), and the critical level."""
     ctrls = summary["controllers"]
     names = _names(ctrls)
     if suite == "envelope":
@@ -41,29 +56,47 @@ def markdown_table(summary: dict, suite: str) -> str:
             for pattern, v in e.items():
                 lines.append(f"| {names[c]} | {pattern} | {v['min']:.2f} | {v['mean']:.2f} |")
         return "\n".join(lines)
-    levels = sorted({row["level"] for e in ctrls.values() for row in e["levels"]}, key=lambda x: (x is None, x))
-    unit = "× J_cap" if suite.startswith("stand") else "N·s"
-    head = "| controller | " + " | ".join("all" if lv is None else f"{lv:g} {unit}" for lv in levels)
-    if any(lv is not None for lv in levels):
-        head += f" | critical ({unit}) |"
-    else:
-        head += " |"
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    ref = summary.get("reference")
+    levels = sorted({row["level"] for e in ctrls.values() for row in e["levels"] if row["level"] is not None})
+    unit = _unit(suite)
+    head = ["controller", "fall rate [Wilson 95 %] (n)"]
+    if ref is not None:
+        head += [f"Δ vs {display_name(ref)} [bootstrap 95 %]", "McNemar p (b:c)"]
+    head += [f"{lv:g} {unit}" for lv in levels]
+    if levels:
+        head.append(f"critical ({unit})")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for c, e in ctrls.items():
+        pooled = e.get("pooled") or e["levels"][0]
+        paired = e.get("paired")
+        cells = [names[c], _rate(pooled)]
+        if ref is not None:
+            if paired is None:
+                cells += ["(reference)" if c == ref else "–", "–"]
+            else:
+                q = paired["pooled"]
+                cells += [_delta(q), f"{_p(q['p'])} ({q['b']}:{q['c']})"]
         by = {row["level"]: row for row in e["levels"]}
-        cells = []
+        by_paired = {row["level"]: row for row in paired["levels"]} if paired else {}
         for lv in levels:
             row = by.get(lv)
-            cells.append("–" if row is None else
-                         f"{row['fall_rate']:.2f} [{row['ci95'][0]:.2f}, {row['ci95'][1]:.2f}] (n={row['episodes']})")
-        line = f"| {names[c]} | " + " | ".join(cells)
-        if any(lv is not None for lv in levels):
+            if row is None:
+                cells.append("–")
+                continue
+            cell = _rate(row)
+            q = by_paired.get(lv)
+            if q is not None:
+                cell += f"; Δ {q['delta']:+.2f}, p {_p(q['p'])}"
+            cells.append(cell)
+        if levels:
             crit = e.get("critical_level")
-            line += f" | {'> max' if crit is None else f'{crit:.2f}'} |"
-        else:
-            line += " |"
-        lines.append(line)
+            cells.append("> max" if crit is None else f"{crit:.2f}")
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _unit(suite: str) -> str:
+    return "× J_cap" if suite.startswith("stand") else "N·s"
 
 
 def legend(suite: str, folder: Path | str | None = None, plots: bool = True) -> str:
@@ -74,9 +107,12 @@ def legend(suite: str, folder: Path | str | None = None, plots: bool = True) -> 
     else:
         unit = ("multiples of J_cap, the capture impulse of the push's direction" if suite.startswith("stand")
                 else "push impulse in N·s")
-        text = (f"Cells: fall rate [95 % Wilson interval] (n = episodes) per push level ({unit}). "
-                "critical: the level where the fall rate crosses 50 % (linear interpolation between levels; "
-                "'> max': never).")
+        text = (f"Cells: fall rate [95 % Wilson interval] (n = episodes), over all episodes and per push level "
+                f"({unit}). Δ: the paired fall-rate difference with the reference controller on the same "
+                "scenarios (positive: falls more often), with its paired bootstrap 95 % interval (10,000 "
+                "resamples of the scenarios, within each level); p: McNemar's exact test on the discordant "
+                "scenarios (b: only this controller falls, c: only the reference). critical: the level where "
+                "the fall-rate grid first crosses 50 % (linear interpolation between levels; '> max': never).")
     if folder is not None:
         text += (f" Files: {folder}/ (manifest.json, episodes.jsonl, summary.json, summary.md"
                  f"{('' if not plots else ', envelope.png' if suite == 'envelope' else ', fall_rate.png')}).")

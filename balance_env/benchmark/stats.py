@@ -1,9 +1,22 @@
-"""Statistics of benchmark results: fall rates with Wilson intervals, critical levels.
+"""Statistics of benchmark results: fall rates with Wilson intervals, critical levels,
+paired comparisons.
 
 :func:`summarize` turns episode records (the lines of ``episodes.jsonl``) into one
 summary per controller: for the level suites, per level the episodes, falls, fall rate
-and its 95 % Wilson interval, and the critical level where the fall rate crosses 50 %;
-for the envelope, the largest push survived per direction.
+and its 95 % Wilson interval, and the critical level where the fall rate first crosses
+50 % on that grid of levels (each level's pushes at random times and directions: a
+fall-rate grid, not a bisection, since survival is not monotone in the impulse); for
+the envelope, the largest push survived per direction (a picture only).
+
+Every controller runs the same scenarios, so controllers are compared **paired**
+(:func:`paired_difference`): against a reference controller (``cog_jacobian`` by
+default), per level and pooled over the levels, the fall-rate difference
+Δ = rate(controller) − rate(reference) with a paired bootstrap interval (scenarios
+resampled with replacement, within each level when pooled, a fixed seed: the interval
+is reproducible bit for bit) and the exact McNemar test: of the discordant scenarios
+(one falls, the other does not), ``b`` where only the controller falls and ``c`` where
+only the reference falls; p = the two-sided binomial test of b in b + c at 1/2
+(``scipy.stats.binomtest``; p = 1 with no discordant scenario).
 """
 
 from __future__ import annotations
@@ -16,7 +29,16 @@ from scipy.stats import binomtest
 
 from ..errors import BalanceEnvValueError
 
-__all__ = ["wilson_interval", "critical_level", "summarize"]
+__all__ = [
+    "DEFAULT_REFERENCE", "BOOTSTRAP_RESAMPLES", "wilson_interval", "critical_level", "mcnemar_p",
+    "paired_difference", "summarize",
+]
+
+#: The controller every other one is compared with, unless told otherwise.
+DEFAULT_REFERENCE = "cog_jacobian"
+#: Bootstrap resamples of a paired interval.
+BOOTSTRAP_RESAMPLES = 10_000
+_CHUNK = 1000  # resamples drawn at a time (bounds the index array's memory)
 
 
 def wilson_interval(falls: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -40,6 +62,80 @@ def critical_level(levels: list[float], rates: list[float], threshold: float = 0
         if r0 < threshold <= r1:
             return float(l0 + (threshold - r0) * (l1 - l0) / (r1 - r0))
     return None
+
+
+def mcnemar_p(b: int, c: int) -> float:
+    """Exact (binomial) McNemar p-value, two-sided, of ``b`` and ``c`` discordant pairs;
+    1.0 when there are none."""
+    b, c = int(b), int(c)
+    if b < 0 or c < 0:
+        raise BalanceEnvValueError(f"discordant counts must be >= 0, got b={b}, c={c}")
+    if b + c == 0:
+        return 1.0
+    return float(binomtest(b, b + c, 0.5).pvalue)
+
+
+def paired_difference(falls: Any, reference_falls: Any, strata: Any = None, *,
+                      resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0, confidence: float = 0.95) -> dict:
+    """The paired comparison of two controllers on the same scenarios.
+
+    ``falls`` and ``reference_falls``: one boolean per scenario, in the same scenario
+    order; ``strata`` (optional, one label per scenario, e.g. the push level): the
+    bootstrap resamples within each stratum, keeping the design's count per level.
+    Returns ``n``, ``delta`` (fall rate minus the reference's), ``ci95`` (the
+    percentile bootstrap interval of delta at ``confidence``, ``resamples`` resamples
+    drawn by ``numpy.random.default_rng(seed)``), ``b`` (only this one falls), ``c``
+    (only the reference falls) and ``p`` (:func:`mcnemar_p`)."""
+    x = np.asarray(falls, dtype=bool)
+    y = np.asarray(reference_falls, dtype=bool)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise BalanceEnvValueError(f"paired fall lists must be 1-D and of one length, got shapes {x.shape} and "
+                                   f"{y.shape}")
+    if not (isinstance(resamples, int) and resamples >= 1):
+        raise BalanceEnvValueError(f"resamples must be a positive integer, got {resamples!r}")
+    if not 0.0 < confidence < 1.0:
+        raise BalanceEnvValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    n = int(x.size)
+    b, c = int(np.sum(x & ~y)), int(np.sum(~x & y))
+    out: dict[str, Any] = {"n": n, "delta": (b - c) / n if n else 0.0, "b": b, "c": c, "p": mcnemar_p(b, c)}
+    if n == 0:
+        out["ci95"] = [0.0, 0.0]
+        return out
+    d = x.astype(np.int64) - y.astype(np.int64)
+    labels = np.zeros(n, dtype=np.int64) if strata is None else np.unique(np.asarray(strata), return_inverse=True)[1]
+    if labels.shape != (n,):
+        raise BalanceEnvValueError(f"strata must give one label per scenario ({n}), got shape {labels.shape}")
+    groups = [np.flatnonzero(labels == g) for g in range(int(labels.max()) + 1)]
+    rng = np.random.default_rng(int(seed))
+    sums = np.empty(resamples, dtype=np.int64)
+    for start in range(0, resamples, _CHUNK):
+        m = min(_CHUNK, resamples - start)
+        total = np.zeros(m, dtype=np.int64)
+        for g in groups:
+            pick = g[rng.integers(0, g.size, size=(m, g.size))]
+            total += d[pick].sum(axis=1)
+        sums[start:start + m] = total
+    alpha = (1.0 - confidence) / 2
+    lo, hi = np.quantile(sums / n, [alpha, 1.0 - alpha])
+    out["ci95"] = [float(lo), float(hi)]
+    return out
+
+
+def _paired_entry(recs: list[dict], ref: list[dict], resamples: int, seed: int) -> dict:
+    """Per level and pooled paired comparison on the scenarios both controllers ran."""
+    ref_by = {r["index"]: r for r in ref}
+    common = [r for r in recs if r["index"] in ref_by]
+    levels = sorted({r["level"] for r in common if r["level"] is not None})
+    rows = []
+    for k, lv in enumerate(levels):
+        sel = [r for r in common if r["level"] == lv]
+        rows.append({"level": lv, **paired_difference([r["fallen"] for r in sel],
+                                                      [ref_by[r["index"]]["fallen"] for r in sel],
+                                                      resamples=resamples, seed=seed + 1 + k)})
+    pooled = paired_difference([r["fallen"] for r in common], [ref_by[r["index"]]["fallen"] for r in common],
+                               [r["level"] if r["level"] is not None else -1.0 for r in common],
+                               resamples=resamples, seed=seed)
+    return {"levels": rows, "pooled": pooled}
 
 
 def _envelope_entry(recs: list[dict]) -> dict:
@@ -66,13 +162,20 @@ def _levels_entry(recs: list[dict]) -> dict:
                      "mean_impulse": float(np.mean(impulses)) if impulses else None,
                      "mean_max_com_error": float(np.mean([r["max_com_error"] for r in sel]))})
     entry["levels"] = rows
+    n, k = len(recs), sum(r["fallen"] for r in recs)
+    lo, hi = wilson_interval(k, n)
+    entry["pooled"] = {"episodes": n, "falls": k, "fall_rate": k / n, "ci95": [lo, hi]}
     if levels:
         entry["critical_level"] = critical_level([r["level"] for r in rows], [r["fall_rate"] for r in rows])
     return entry
 
 
-def summarize(records: list[dict], scenario_list_hash: str) -> dict:
-    """Fall rates with Wilson intervals per controller and level, and critical levels.
+def summarize(records: list[dict], scenario_list_hash: str, reference: str | None = DEFAULT_REFERENCE, *,
+              resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> dict:
+    """Fall rates with Wilson intervals per controller and level (and pooled), critical
+    levels, and, when ``reference`` is among the controllers of a level suite, every
+    controller's paired comparison with it (``"paired"``: per level and pooled, see
+    :func:`paired_difference`; bootstrap seed ``seed``, ``seed + 1 + k`` for the k-th level).
 
     Refuses records from another scenario list (a different hash) and records that
     repeat a (controller, scenario index) pair: no episode is counted twice."""
@@ -91,4 +194,11 @@ def summarize(records: list[dict], scenario_list_hash: str) -> dict:
         by_ctrl.setdefault(r["controller"], []).append(r)
     for ctrl, recs in by_ctrl.items():
         out["controllers"][ctrl] = _envelope_entry(recs) if "critical_impulse" in recs[0] else _levels_entry(recs)
+    ref = by_ctrl.get(reference) if reference is not None else None
+    if ref is not None and "critical_impulse" not in ref[0]:
+        out["reference"] = reference
+        out["bootstrap"] = {"resamples": resamples, "seed": seed, "confidence": 0.95}
+        for ctrl, recs in by_ctrl.items():
+            if ctrl != reference:
+                out["controllers"][ctrl]["paired"] = _paired_entry(recs, ref, resamples, seed)
     return out
