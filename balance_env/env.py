@@ -16,8 +16,9 @@ The environment is assembled from rooms of its own:
 * reward terms (``alive``, ``com``, ``pattern``, ``zmp_margin``, ``fall``; weights in
   ``reward_weights``, each weighted term in ``info["reward_<name>"]``):
   :mod:`balance_env.rewards`;
-* the world perturbation (:class:`WorldConfig`, :func:`balance_env.world.world_model`):
-  :mod:`balance_env.world`;
+* the world (:class:`WorldConfig`, drawn per episode as a
+  :class:`balance_env.world.WorldSample`, built by :func:`balance_env.world.build_model`;
+  model error, servos, floor, contact, sensing): :mod:`balance_env.world`;
 * the closed loop itself (pushes → measure → controller → physics):
   :class:`balance_env.rollout.Rollout`.
 
@@ -58,12 +59,12 @@ from .robot import RobotSpec, hoap1
 from .rollout import Rollout
 from .sensors import Measurement
 from .sim import Simulation
-from .world import WorldConfig, noisy_measurement, world_model
+from .world import WorldConfig, WorldSample, build_model, noisy_measurement
 
 __all__ = ["BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES"]
 
 _TICK = 0.001
-_RESET_OPTIONS = ("mass_factors", "trunk_com_offset", "pushes")
+_RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
 
 
 class BalanceEnv(gym.Env):
@@ -80,7 +81,8 @@ class BalanceEnv(gym.Env):
             registered ids also set ``max_episode_steps``); default: the pattern's
             length plus 1 s for walking, 10 s for standing.
         pushes: ``None`` (no random pushes), a :class:`PushConfig` or a dict of one.
-        world: a :class:`WorldConfig` or a dict (default: the nominal world, no noise).
+        world: a :class:`WorldConfig` or a dict of its fields (default: the nominal world,
+            oracle sensing, no noise); a world is drawn from it at every reset.
         gain_range, weight_range: the log-scale spans of the gains / weights actions.
         residual_scale: metres per tick of COG displacement at ``|a| = 1``.
         joint_residual_scale: radians at ``|a| = 1`` in ``joint_residual`` mode.
@@ -158,6 +160,7 @@ class BalanceEnv(gym.Env):
         self.sim: Simulation | None = None
         self.rollout: Rollout | None = None
         self._rng_noise = np.random.default_rng(0)
+        self.world_sample: WorldSample | None = None
         self._steps = 0
         self._fallen = False
         self._ended = False
@@ -219,19 +222,26 @@ class BalanceEnv(gym.Env):
         """Start an episode.
 
         ``options`` may fix the episode exactly (the benchmark uses this, so that the
-        scenario and not the environment's random draws decides it):
-        ``mass_factors`` (per body, ``model.nbody`` positive numbers multiplying the
-        masses), ``trunk_com_offset`` (3 finite numbers, m) and ``pushes`` (a list of dicts
-        with ``start`` (s, >= 0), ``impulse`` (3 numbers, N·s) and optionally ``duration``);
-        given ``pushes`` replace the random ones for this episode."""
+        scenario and not the environment's random draws decides it): ``world`` (a
+        :class:`~balance_env.world.WorldSample` or its ``as_dict()``: the whole world,
+        replacing the draw), or the first release's ``mass_factors`` (per body,
+        ``model.nbody`` positive numbers multiplying the masses) and ``trunk_com_offset``
+        (3 finite numbers, m); and ``pushes`` (a list of dicts with ``start`` (s, >= 0),
+        ``impulse`` (3 numbers, N·s) and optionally ``duration``);
+        given ``pushes`` replace the random ones for this episode.  ``info["world"]`` (at
+        reset) is the episode's world sample as a dict; ``env.world_sample`` holds it."""
         super().reset(seed=seed)
         options = self._check_options(options)
         rng = self.np_random
         spec = self.spec_robot
-        model = world_model(spec, self.world, rng, mass_factors=options.get("mass_factors"),
-                            trunk_com_offset=options.get("trunk_com_offset"))
+        if "world" in options:
+            sample = options["world"]
+        else:
+            sample = self.world.draw(spec, rng, mass_factors=options.get("mass_factors"),
+                                     trunk_com_offset=options.get("trunk_com_offset"))
+        self.world_sample = sample
         self._rng_noise = np.random.default_rng(rng.integers(2**63))
-        self.sim = sim = Simulation(spec, model)
+        self.sim = sim = Simulation(spec, build_model(spec, sample), world=sample)
         gen = PushGenerator(spec, self.pattern, self.push_config, rng) if self.push_config else None
         if "pushes" in options:
             gen = None
@@ -247,7 +257,9 @@ class BalanceEnv(gym.Env):
         self._warned_ended = False
         if self.render_mode == "human":
             self.render()
-        return self._observation(meas), self._info(meas, unstable=False)
+        info = self._info(meas, unstable=False)
+        info["world"] = sample.as_dict()
+        return self._observation(meas), info
 
     def _check_options(self, options) -> dict:
         if options is None:
@@ -258,6 +270,11 @@ class BalanceEnv(gym.Env):
         if bad:
             raise BalanceEnvValueError(f"unknown reset option(s) {sorted(bad)}; allowed: {sorted(_RESET_OPTIONS)}")
         out = dict(options)
+        if "world" in out:
+            if "mass_factors" in out or "trunk_com_offset" in out:
+                raise BalanceEnvValueError("reset options: give 'world' (a whole world sample) or the legacy "
+                                           "'mass_factors' / 'trunk_com_offset', not both")
+            out["world"] = WorldSample.from_dict(out["world"]).check(self.spec_robot)
         if "trunk_com_offset" in out:
             out["trunk_com_offset"] = finite_vector(out["trunk_com_offset"], "trunk_com_offset", 3, "m")
         if "pushes" in out:

@@ -6,6 +6,12 @@ of the current state), the controller's measurement and command, then ``mj_step2
 the current state without a second ``mj_forward``.  A push is an external force at a
 point of the trunk, held for a whole number of ticks so that its impulse is exact.
 
+A world sample (:class:`balance_env.world.WorldSample`, ``world=``) adds its runtime
+parts: the servo speed limit, a slew-rate limit on the target (each joint's target moves
+at most ``joint_speed_limit · dt`` per tick; MuJoCo has no joint-velocity clamp), and a
+tilting floor (gravity updated every tick before ``mj_step1``).  Without them the step
+is exactly the nominal one.
+
 The closed loop around it (pushes, measurement, controller, fall checks) is
 :class:`balance_env.rollout.Rollout`; :func:`fallen` is the fall rule it applies.
 """
@@ -21,6 +27,7 @@ from ._jit import BoundViews, njit
 from .errors import BalanceEnvRuntimeError, BalanceEnvValueError
 from .robot import RobotSpec
 from .sensors import Measurement, measure, state_views
+from .world import WorldSample, build_model, floor_gravity
 
 __all__ = ["Push", "Simulation", "SimulationUnstable", "fallen"]
 
@@ -48,12 +55,22 @@ class Push(NamedTuple):
 
 class Simulation(BoundViews):
     """A robot in its world.  ``model`` may differ from ``spec``'s nominal model
-    (perturbed masses); it must have the same joints, bodies and sites."""
+    (perturbed masses); it must have the same joints, bodies and sites.  ``world`` (a
+    :class:`~balance_env.world.WorldSample` or its dict) adds the runtime parts of the
+    world; without ``model`` the model is ``build_model(spec, world)``."""
 
-    def __init__(self, spec: RobotSpec, model: mujoco.MjModel | None = None):
+    def __init__(self, spec: RobotSpec, model: mujoco.MjModel | None = None, *,
+                 world: WorldSample | dict | None = None):
         self.spec = spec
-        self.model = model if model is not None else spec.make_model()
+        self.world = WorldSample() if world is None else WorldSample.from_dict(world).check(spec)
+        if model is None:
+            model = build_model(spec, self.world) if world is not None else spec.make_model()
+        self.model = model
         self.data = mujoco.MjData(self.model)
+        w = self.world
+        self._slew = None if w.joint_speed_limit is None else w.joint_speed_limit * float(model.opt.timestep)
+        self._target = np.zeros(spec.n_joints)
+        self._g = float(np.linalg.norm(spec.template.opt.gravity))
         self._ctrl_ids = self.spec.actuator_ids
         self._bind()
         self.dt = float(self.model.opt.timestep)
@@ -78,9 +95,12 @@ class Simulation(BoundViews):
         if qvel is not None:
             self.data.qvel[:] = qvel
         self.data.ctrl[self.spec.actuator_ids] = self.data.qpos[self.spec.qpos_adr]
+        self._target[:] = self.data.ctrl[self.spec.actuator_ids]
         self.tick = 0
         self._pushes.clear()
         self._push_ticks.clear()
+        if self.world.tilting:
+            self.model.opt.gravity[:] = floor_gravity(self.world, 0.0, self._g)
         mujoco.mj_forward(self.model, self.data)
         mujoco.mj_step1(self.model, self.data)
 
@@ -120,17 +140,29 @@ class Simulation(BoundViews):
                 xfrc[b, 3:] += np.cross(point - self.data.xipos[b], force)
 
     # ------------------------------------------------------------------ stepping
+    @property
+    def servo_target(self) -> np.ndarray:
+        """The servo targets (rad) sent at the last step, after the slew-rate limit (a copy)."""
+        return self.data.ctrl[self._ctrl_ids].copy()
+
     def step(self, ctrl: np.ndarray) -> None:
         """Send joint targets ``ctrl`` (``spec.joint_names`` order) and advance 1 tick.
 
-        Raises :class:`SimulationUnstable` if the state goes non-finite or MuJoCo flags
-        a bad acceleration/position/velocity."""
+        With a speed limit the servo target moves towards ``ctrl`` by at most
+        ``joint_speed_limit · dt`` per joint.  Raises :class:`SimulationUnstable` if the
+        state goes non-finite or MuJoCo flags a bad acceleration/position/velocity."""
         model, data = self.model, self.data
+        if self._slew is not None:
+            t = self._target
+            t += np.clip(np.asarray(ctrl, dtype=float) - t, -self._slew, self._slew)
+            ctrl = t
         data.ctrl[self._ctrl_ids] = ctrl
         if self._push_ticks:
             self._apply_pushes()
         mujoco.mj_step2(model, data)
         self.tick += 1
+        if self.world.tilting:
+            model.opt.gravity[:] = floor_gravity(self.world, self.tick * self.dt, self._g)
         mujoco.mj_step1(model, data)
         if _unstable(self._warnings, self._qvel):
             raise SimulationUnstable(f"simulation unstable at t = {self.time:.3f} s")

@@ -1,53 +1,173 @@
-"""The world perturbation: how the simulated robot differs from the controller's model.
+"""The world: how the simulated robot and its floor differ from the controller's model.
 
-:class:`WorldConfig` says how far the world may differ (random link masses, a trunk COM
-offset, sensor noise); :func:`world_model` builds the one perturbed ``MjModel`` of an
-episode, either drawn from a config with a random generator or fixed by explicit
-``mass_factors`` / ``trunk_com_offset`` (the benchmark's scenarios).  The environment
-and the benchmark runner both build their worlds with it.  :func:`noisy_measurement`
-adds the config's sensor noise to a measurement.
+:class:`WorldConfig` is a distribution of worlds (validated), :meth:`WorldConfig.draw`
+draws one :class:`WorldSample` from a random generator (every random number of the
+episode's world, as plain numbers that round-trip through JSON), and :func:`build_model`
+turns a sample into the episode's ``MjModel``: link masses with inertias scaled by the
+same factor (same density), COM offsets on every link, servo stiffness / damping /
+torque limit and the contact option, then ``mujoco.mj_setConst`` so that every derived
+constant (subtree masses, hence the simulator's COG; armature-weighted inverse
+inertias) belongs to the perturbed robot.  The runtime parts of a sample (the servo
+speed limit as a slew-rate limit on the target, the floor slope and its slow tilt as
+tilted gravity) are applied by :class:`balance_env.sim.Simulation` (``world=``).
+
+The nominal sample changes nothing: :func:`build_model` then returns an untouched copy
+of the nominal model, and the simulation is bit-identical to one without a world.
+
+Where the defaults and the options' physical values come from:
+
+* masses and COM: the HOAP-1 table in ``assets/hoap1.xml``; ``mass_scale`` and the
+  COM offsets are the benchmark's model-error distributions (issue 12 §2);
+* servos: ``kp = 2000 N m/rad``, ``kv = 8 N m s/rad``, ``forcerange ±9 N m`` from
+  ``hoap1.xml`` (its comment block says why); HOAP's servo speed limit is 5 rad/s
+  (:data:`HOAP_JOINT_SPEED_LIMIT`), off by default because the nominal model has none;
+* floor: level by default; a slope is gravity tilted in the floor's frame, which for
+  the flat infinite plane is physically the same as rotating the floor (the world frame
+  *is* the floor frame: pushes, the fall rule's "upright" and the measured orientation
+  are relative to the floor, and the ZMP of a statue moves downhill by ``h·tan α``);
+* contact: ``"model"`` is the MJCF's setting (pyramidal cone, condim 3, no noslip);
+  the other presets of :data:`CONTACT_MODES` are the anti-creep measures MuJoCo's
+  documentation recommends, measured by ``scripts/measure_contact.py`` (CHANGELOG.md
+  has the table).
+
+:func:`world_model` (the former one-call builder, with the ``mass_factors`` /
+``trunk_com_offset`` overrides of the first release) and :func:`noisy_measurement`
+(the first release's sensor noise fields) are kept.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 from collections.abc import Sequence
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from .errors import BalanceEnvTypeError, BalanceEnvValueError
-from .options import finite_vector, from_dict, real
-from .robot import RobotSpec
+from .options import finite_vector, real, real_range
+from .robot_spec import RobotSpec
 from .sensors import Measurement
 
-__all__ = ["WorldConfig", "world_model", "noisy_measurement"]
+__all__ = ["CONTACT_MODES", "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample", "build_model",
+           "world_model", "noisy_measurement", "floor_gravity"]
+
+HOAP_JOINT_SPEED_LIMIT = 5.0
+"""HOAP's servo speed limit (rad/s), issue 12 §2: ``joint_speed_limit=5.0`` models it."""
+
+CONTACT_MODES = {
+    "model": "the MJCF's contact: pyramidal friction cone, condim 3, impratio 1, no noslip pass",
+    "elliptic": "elliptic friction cone with impratio 10 (MuJoCo's advice against slip of soft contacts)",
+    "noslip": "the model's contact plus 10 noslip iterations (a post-pass that removes tangential creep)",
+    "torsional": "condim 4 on every robot geom: torsional friction 0.005 m resists spinning on a contact",
+    "elliptic_noslip": "elliptic cone, impratio 10, and 10 noslip iterations",
+}
+"""Contact presets (``WorldConfig.contact``); see ``scripts/measure_contact.py`` for their slip and cost."""
+
+_DIST = ("kp_scale", "kv_scale", "kp", "kv", "torque_limit", "joint_speed_limit", "slope_deg",
+         "slope_direction_deg", "tilt_rate_deg_s", "tilt_max_deg", "tilt_direction_deg")
+
+
+def _dist(value: Any, name: str, *, lo: float | None = None, lo_open: bool = False, hi: float | None = None,
+          unit: str = "") -> tuple[float, float] | None:
+    """A fixed number or a range ``(low, high)`` as a ``(low, high)`` tuple (``None`` stays ``None``)."""
+    if value is None:
+        return None
+    if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+        v = real(value, f"world.{name}", lo=lo, lo_open=lo_open, hi=hi, unit=unit)
+        return v, v
+    a, b = real_range(value, f"world.{name}", unit=unit)
+    for v in (a, b):
+        real(v, f"world.{name}", lo=lo, lo_open=lo_open, hi=hi, unit=unit)
+    return a, b
+
+
+def _draw(d: tuple[float, float] | None, rng: np.random.Generator | None) -> float | None:
+    """The fixed value, or ``U(low, high)`` from ``rng`` (a fixed value draws nothing)."""
+    if d is None:
+        return None
+    a, b = d
+    return a if a == b else float(rng.uniform(a, b))
 
 
 @dataclasses.dataclass(frozen=True)
 class WorldConfig:
-    """How the simulated robot differs from the controller's nominal model.
+    """A distribution of worlds: how far the simulated robot and floor may depart from the model.
+
+    Every actuator and floor field is a number (fixed) or a range ``(low, high)`` drawn
+    uniformly per episode; ``None`` keeps the model's value.
 
     Attributes:
-        mass_scale: each link's mass is multiplied by ``1 + U(−mass_scale, mass_scale)``
-            (``0 <= mass_scale < 1``).
-        com_offset: the trunk's COM is shifted by ``U(−com_offset, com_offset)`` (m) per axis.
-        com_noise: std (m) of Gaussian noise on the measured COG, per tick.
-        zmp_noise: std (m) of Gaussian noise on the measured ZMP, per tick.
-        joint_noise: std (rad) of Gaussian noise on the measured joint angles, per tick.
+        mass_scale: each link's mass (and its inertia) is multiplied by ``1 + U(−s, s)``
+            (``0 <= s < 1``).
+        com_offset: the trunk's COM is shifted by ``U(−c, c)`` (m) per axis.
+        link_com_offset: every link's COM (trunk included) is shifted by ``U(−c, c)`` (m)
+            per axis (drawn after ``com_offset``; both add).
+        kp_scale: servo stiffness multiplier (> 0; model: 2000 N m/rad on HOAP-1).
+        kv_scale: servo damping multiplier (> 0); ``None`` follows ``kp_scale`` (kv/kp kept).
+        kp, kv: absolute servo stiffness (N m/rad) / damping (N m s/rad), instead of the
+            scales (all servos of the model must share one nominal value).
+        torque_limit: servo torque limit (N m, > 0); ``None``: the model's (±9 N m).
+        joint_speed_limit: servo speed limit (rad/s, > 0) as a slew-rate limit on the
+            servo target; ``None``: none (HOAP's is :data:`HOAP_JOINT_SPEED_LIMIT`).
+        slope_deg: floor slope (deg, ``[0, 45)``); ``slope_direction_deg``: its downhill
+            direction (deg from the world +x axis, counter-clockwise).
+        tilt_rate_deg_s, tilt_max_deg, tilt_direction_deg: a slowly tilting floor, whose
+            extra tilt is ``min(rate·t, max)`` towards the given downhill direction.
+        contact: a preset of :data:`CONTACT_MODES` (``"model"``: the MJCF's).
+        sensing: the controller's sensing (:mod:`balance_env.sensing`'s ``SensingConfig``
+            or its dict); ``None``: the simulator's state (oracle).
+        com_noise, zmp_noise, joint_noise: first-release sensor noise (std, m / m / rad,
+            per tick), added after the sensing.
     """
 
     mass_scale: float = 0.0
     com_offset: float = 0.0
+    link_com_offset: float = 0.0
+    kp_scale: Any = 1.0
+    kv_scale: Any = None
+    kp: Any = None
+    kv: Any = None
+    torque_limit: Any = None
+    joint_speed_limit: Any = None
+    slope_deg: Any = 0.0
+    slope_direction_deg: Any = 0.0
+    tilt_rate_deg_s: Any = 0.0
+    tilt_max_deg: Any = 0.0
+    tilt_direction_deg: Any = 0.0
+    contact: str = "model"
+    sensing: Any = None
     com_noise: float = 0.0
     zmp_noise: float = 0.0
     joint_noise: float = 0.0
 
     def __post_init__(self):
-        for f in dataclasses.fields(self):
-            hi = 1.0 if f.name == "mass_scale" else None
-            v = real(getattr(self, f.name), f"world.{f.name}", lo=0.0, hi=hi, hi_open=True)
-            object.__setattr__(self, f.name, v)
+        s = object.__setattr__
+        s(self, "mass_scale", real(self.mass_scale, "world.mass_scale", lo=0.0, hi=1.0, hi_open=True))
+        for name in ("com_offset", "link_com_offset", "com_noise", "zmp_noise", "joint_noise"):
+            s(self, name, real(getattr(self, name), f"world.{name}", lo=0.0,
+                               unit="rad" if name == "joint_noise" else "m"))
+        pos = {"lo": 0.0, "lo_open": True}
+        checks = {"kp_scale": pos, "kv_scale": pos, "kp": {**pos, "unit": "N m/rad"},
+                  "kv": {**pos, "unit": "N m s/rad"}, "torque_limit": {**pos, "unit": "N m"},
+                  "joint_speed_limit": {**pos, "unit": "rad/s"},
+                  "slope_deg": {"lo": 0.0, "hi": 45.0, "unit": "deg"}, "slope_direction_deg": {"unit": "deg"},
+                  "tilt_rate_deg_s": {"lo": 0.0, "unit": "deg/s"}, "tilt_max_deg": {"lo": 0.0, "hi": 45.0,
+                                                                                      "unit": "deg"},
+                  "tilt_direction_deg": {"unit": "deg"}}
+        for name, kw in checks.items():
+            s(self, name, _dist(getattr(self, name), name, **kw))
+        if self.kp is not None and self.kp_scale != (1.0, 1.0):
+            raise BalanceEnvValueError(f"world: give kp (absolute) or kp_scale, not both; got kp={self.kp}, "
+                                       f"kp_scale={self.kp_scale}")
+        if self.kv is not None and self.kv_scale is not None:
+            raise BalanceEnvValueError(f"world: give kv (absolute) or kv_scale, not both; got kv={self.kv}, "
+                                       f"kv_scale={self.kv_scale}")
+        if not isinstance(self.contact, str) or self.contact not in CONTACT_MODES:
+            raise BalanceEnvValueError(f"world.contact must be one of {sorted(CONTACT_MODES)}, got {self.contact!r}")
+        s(self, "sensing", _sensing(self.sensing))
 
     @classmethod
     def coerce(cls, value) -> WorldConfig:
@@ -57,51 +177,278 @@ class WorldConfig:
         if isinstance(value, cls):
             return value
         if isinstance(value, dict):
-            return from_dict(cls, value, "world")
+            allowed = {f.name for f in dataclasses.fields(cls)}
+            bad = set(value) - allowed
+            if bad:
+                raise BalanceEnvValueError(f"unknown world option(s) {sorted(bad)}; allowed: {sorted(allowed)}")
+            return cls(**value)
         raise BalanceEnvTypeError(f"world must be None, a WorldConfig or a dict, got {type(value).__name__}")
 
     @property
     def noisy(self) -> bool:
+        """Does the first-release sensor noise draw anything?"""
         return bool(self.com_noise or self.zmp_noise or self.joint_noise)
+
+    def draw(self, spec: RobotSpec, rng: np.random.Generator | None = None, *,
+             mass_factors: Sequence[float] | None = None,
+             trunk_com_offset: Sequence[float] | None = None) -> WorldSample:
+        """One world of this distribution for ``spec``.
+
+        Draw order (a fixed value draws nothing): link masses (``nbody − 1`` uniforms,
+        body 1 first), trunk COM offset (3), link COM offsets (``(nbody − 1) × 3``), then
+        ``kp``, ``kv``, torque limit, speed limit, slope, slope direction, tilt rate,
+        tilt maximum, tilt direction.  ``mass_factors`` (``nbody`` positive numbers) and
+        ``trunk_com_offset`` (3 numbers, m) replace the first two draws (the benchmark's
+        fixed scenarios).  ``rng`` is needed only where something is drawn."""
+        if rng is None and self._draws(mass_factors is None, trunk_com_offset is None):
+            raise BalanceEnvValueError("WorldConfig.draw needs an rng: this world draws random numbers "
+                                       f"({self})")
+        nbody = spec.template.nbody
+        factors = None
+        if mass_factors is not None:
+            factors = _positive(mass_factors, "mass_factors", nbody)
+        elif self.mass_scale > 0:
+            factors = np.ones(nbody)
+            for b in range(1, nbody):
+                factors[b] = 1.0 + rng.uniform(-self.mass_scale, self.mass_scale)
+        offsets = None
+        if trunk_com_offset is not None:
+            offsets = np.zeros((nbody, 3))
+            offsets[spec.trunk_body_id] = finite_vector(trunk_com_offset, "trunk_com_offset", 3, "m")
+        elif self.com_offset > 0:
+            offsets = np.zeros((nbody, 3))
+            offsets[spec.trunk_body_id] = rng.uniform(-self.com_offset, self.com_offset, 3)
+        if self.link_com_offset > 0:
+            offsets = np.zeros((nbody, 3)) if offsets is None else offsets
+            offsets[1:] += rng.uniform(-self.link_com_offset, self.link_com_offset, (nbody - 1, 3))
+        kp_nominal, kv_nominal = _servo_nominal(spec)
+        if self.kp is not None:
+            kp_scale = _draw(self.kp, rng) / kp_nominal
+        else:
+            kp_scale = _draw(self.kp_scale, rng)
+        if self.kv is not None:
+            kv_scale = _draw(self.kv, rng) / kv_nominal
+        elif self.kv_scale is not None:
+            kv_scale = _draw(self.kv_scale, rng)
+        else:
+            kv_scale = kp_scale
+        return WorldSample(
+            mass_factors=None if factors is None else tuple(float(f) for f in factors),
+            com_offsets=None if offsets is None else tuple(tuple(float(x) for x in row) for row in offsets),
+            kp_scale=kp_scale, kv_scale=kv_scale,
+            torque_limit=_draw(self.torque_limit, rng), joint_speed_limit=_draw(self.joint_speed_limit, rng),
+            slope_deg=_draw(self.slope_deg, rng), slope_direction_deg=_draw(self.slope_direction_deg, rng),
+            tilt_rate_deg_s=_draw(self.tilt_rate_deg_s, rng), tilt_max_deg=_draw(self.tilt_max_deg, rng),
+            tilt_direction_deg=_draw(self.tilt_direction_deg, rng),
+            contact=self.contact, sensing=self.sensing)
+
+    def _draws(self, masses: bool, trunk: bool) -> bool:
+        if (masses and self.mass_scale > 0) or (trunk and self.com_offset > 0) or self.link_com_offset > 0:
+            return True
+        return any(d is not None and d[0] != d[1] for d in (getattr(self, n) for n in _DIST))
+
+
+@dataclasses.dataclass(frozen=True)
+class WorldSample:
+    """One drawn world, every number fixed (``as_dict`` / ``from_dict`` round-trip through JSON).
+
+    Attributes:
+        mass_factors: ``nbody`` factors on the bodies' masses and inertias (``None``: nominal).
+        com_offsets: ``nbody × 3`` COM shifts (m, body frame; ``None``: none).
+        kp_scale, kv_scale: servo stiffness and damping multipliers.
+        torque_limit: servo torque limit (N m) or ``None`` (the model's).
+        joint_speed_limit: servo target slew limit (rad/s) or ``None``.
+        slope_deg, slope_direction_deg, tilt_rate_deg_s, tilt_max_deg, tilt_direction_deg:
+            the floor (see :class:`WorldConfig`).
+        contact: a :data:`CONTACT_MODES` preset.
+        sensing: the sensing config's dict, or ``None`` (oracle).
+    """
+
+    mass_factors: tuple[float, ...] | None = None
+    com_offsets: tuple[tuple[float, float, float], ...] | None = None
+    kp_scale: float = 1.0
+    kv_scale: float = 1.0
+    torque_limit: float | None = None
+    joint_speed_limit: float | None = None
+    slope_deg: float = 0.0
+    slope_direction_deg: float = 0.0
+    tilt_rate_deg_s: float = 0.0
+    tilt_max_deg: float = 0.0
+    tilt_direction_deg: float = 0.0
+    contact: str = "model"
+    sensing: Any = None
+
+    def __post_init__(self):
+        s = object.__setattr__
+        if self.mass_factors is not None:
+            f = _positive(self.mass_factors, "world.mass_factors", len(self.mass_factors))
+            s(self, "mass_factors", tuple(float(x) for x in f))
+        if self.com_offsets is not None:
+            try:
+                a = np.asarray(self.com_offsets, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise BalanceEnvTypeError(f"world.com_offsets must be nbody rows of 3 numbers (m), "
+                                          f"got {self.com_offsets!r}") from exc
+            if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
+                raise BalanceEnvValueError(f"world.com_offsets must be nbody rows of 3 finite numbers (m), "
+                                           f"got {self.com_offsets!r}")
+            s(self, "com_offsets", tuple(tuple(float(x) for x in row) for row in a))
+        for name in ("kp_scale", "kv_scale"):
+            s(self, name, real(getattr(self, name), f"world.{name}", lo=0.0, lo_open=True))
+        for name, unit in (("torque_limit", "N m"), ("joint_speed_limit", "rad/s")):
+            if getattr(self, name) is not None:
+                s(self, name, real(getattr(self, name), f"world.{name}", lo=0.0, lo_open=True, unit=unit))
+        for name, kw in (("slope_deg", {"lo": 0.0, "hi": 45.0}), ("slope_direction_deg", {}),
+                         ("tilt_rate_deg_s", {"lo": 0.0}), ("tilt_max_deg", {"lo": 0.0, "hi": 45.0}),
+                         ("tilt_direction_deg", {})):
+            s(self, name, real(getattr(self, name), f"world.{name}", unit="deg", **kw))
+        if not isinstance(self.contact, str) or self.contact not in CONTACT_MODES:
+            raise BalanceEnvValueError(f"world.contact must be one of {sorted(CONTACT_MODES)}, got {self.contact!r}")
+        s(self, "sensing", _sensing(self.sensing))
+
+    @property
+    def nominal(self) -> bool:
+        """Does this world change nothing of the model (and sense by oracle)?"""
+        return self == WorldSample()
+
+    @property
+    def tilting(self) -> bool:
+        """Does the floor tilt during the episode?"""
+        return self.tilt_rate_deg_s > 0 and self.tilt_max_deg > 0
+
+    def as_dict(self) -> dict:
+        """Plain JSON types (lists, floats, str, None)."""
+        d = dataclasses.asdict(self)
+        if d["mass_factors"] is not None:
+            d["mass_factors"] = list(d["mass_factors"])
+        if d["com_offsets"] is not None:
+            d["com_offsets"] = [list(r) for r in d["com_offsets"]]
+        return d
+
+    @classmethod
+    def from_dict(cls, value: dict) -> WorldSample:
+        """The inverse of :meth:`as_dict` (unknown keys refused, with the allowed ones)."""
+        if isinstance(value, cls):
+            return value
+        if not isinstance(value, dict):
+            raise BalanceEnvTypeError(f"a world sample must be a dict of WorldSample fields, "
+                                      f"got {type(value).__name__}")
+        allowed = {f.name for f in dataclasses.fields(cls)}
+        bad = set(value) - allowed
+        if bad:
+            raise BalanceEnvValueError(f"unknown world sample key(s) {sorted(bad)}; allowed: {sorted(allowed)}")
+        return cls(**value)
+
+    def check(self, spec: RobotSpec) -> WorldSample:
+        """``self``, after checking its per-body arrays against ``spec``'s model."""
+        nbody = spec.template.nbody
+        if self.mass_factors is not None and len(self.mass_factors) != nbody:
+            raise BalanceEnvValueError(f"world.mass_factors must be {nbody} positive numbers for robot "
+                                       f"{spec.name!r}, got {len(self.mass_factors)}")
+        if self.com_offsets is not None and len(self.com_offsets) != nbody:
+            raise BalanceEnvValueError(f"world.com_offsets must be {nbody} rows of 3 numbers for robot "
+                                       f"{spec.name!r}, got {len(self.com_offsets)}")
+        return self
+
+
+def _sensing(value):
+    """The sensing field: ``None`` or a dict (kept as given); an object with ``as_dict`` becomes its dict."""
+    if value is None:
+        return None
+    if hasattr(value, "as_dict"):
+        return value.as_dict()
+    if isinstance(value, dict):
+        return dict(value)
+    raise BalanceEnvTypeError(f"world.sensing must be None, a SensingConfig or a dict, got {type(value).__name__}")
+
+
+def _positive(values, name: str, size: int) -> np.ndarray:
+    f = finite_vector(values, name, size)
+    if np.any(f <= 0):
+        raise BalanceEnvValueError(f"{name} must be {size} positive numbers, got {values!r}")
+    return f
+
+
+def _servo_nominal(spec: RobotSpec) -> tuple[float, float]:
+    """The model's one servo stiffness and damping (for absolute ``kp`` / ``kv``)."""
+    m, ids = spec.template, spec.actuator_ids
+    kp, kv = m.actuator_gainprm[ids, 0], -m.actuator_biasprm[ids, 2]
+    return float(kp[0]) if np.all(kp == kp[0]) else math.nan, float(kv[0]) if np.all(kv == kv[0]) else math.nan
+
+
+def floor_gravity(sample: WorldSample, t: float, g: float = 9.81) -> np.ndarray:
+    """Gravity (m/s², floor frame) at time ``t`` (s): the slope plus ``min(rate·t, max)`` of
+    tilt, each a downhill gradient ``tan(angle)`` in its direction."""
+    ax = ay = 0.0
+    if sample.slope_deg:
+        k, d = math.tan(math.radians(sample.slope_deg)), math.radians(sample.slope_direction_deg)
+        ax, ay = k * math.cos(d), k * math.sin(d)
+    if sample.tilting:
+        k = math.tan(math.radians(min(sample.tilt_rate_deg_s * t, sample.tilt_max_deg)))
+        d = math.radians(sample.tilt_direction_deg)
+        ax, ay = ax + k * math.cos(d), ay + k * math.sin(d)
+    n = math.sqrt(ax * ax + ay * ay + 1.0)
+    return np.array([g * ax / n, g * ay / n, -g / n])
+
+
+def _apply_contact(model: mujoco.MjModel, mode: str) -> None:
+    if mode in ("elliptic", "elliptic_noslip"):
+        model.opt.cone = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
+        model.opt.impratio = 10.0
+    if mode in ("noslip", "elliptic_noslip"):
+        model.opt.noslip_iterations = 10
+    if mode == "torsional":
+        robot = model.geom_bodyid != 0
+        model.geom_condim[robot] = 4
+
+
+def build_model(spec: RobotSpec, sample: WorldSample | dict | None = None) -> mujoco.MjModel:
+    """The episode's ``MjModel`` of ``spec`` in world ``sample`` (a fresh copy).
+
+    Masses and inertias are multiplied by ``mass_factors`` (the same density: a link's
+    inertia scales with its mass), COMs shifted by ``com_offsets`` (body frame), servo
+    ``kp`` / ``kv`` scaled, the torque limit and contact preset set; then
+    ``mj_setConst`` recomputes the derived constants.  The floor (gravity) is set for
+    ``t = 0``; :class:`balance_env.sim.Simulation` tilts it over time.  A nominal sample
+    returns an untouched copy."""
+    sample = WorldSample() if sample is None else WorldSample.from_dict(sample).check(spec)
+    model = spec.make_model()
+    if sample.nominal:
+        return model
+    if sample.mass_factors is not None:
+        f = np.asarray(sample.mass_factors)
+        model.body_mass[:] *= f
+        model.body_inertia[:] *= f[:, None]
+    if sample.com_offsets is not None:
+        model.body_ipos[:] += np.asarray(sample.com_offsets)
+    ids = spec.actuator_ids
+    if sample.kp_scale != 1.0:
+        model.actuator_gainprm[ids, 0] *= sample.kp_scale
+        model.actuator_biasprm[ids, 1] *= sample.kp_scale
+    if sample.kv_scale != 1.0:
+        model.actuator_biasprm[ids, 2] *= sample.kv_scale
+    if sample.torque_limit is not None:
+        model.actuator_forcelimited[ids] = 1
+        model.actuator_forcerange[ids] = (-sample.torque_limit, sample.torque_limit)
+    _apply_contact(model, sample.contact)
+    if sample.slope_deg or sample.tilting:
+        model.opt.gravity[:] = floor_gravity(sample, 0.0, float(np.linalg.norm(spec.template.opt.gravity)))
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    return model
 
 
 def world_model(spec: RobotSpec, world: WorldConfig | None = None, rng: np.random.Generator | None = None, *,
                 mass_factors: Sequence[float] | None = None,
                 trunk_com_offset: Sequence[float] | None = None) -> mujoco.MjModel:
-    """A fresh perturbed ``MjModel`` of ``spec``.
-
-    Masses: ``mass_factors`` (``model.nbody`` positive numbers multiplying every body's
-    mass) if given, else each link's mass times ``1 + U(−s, s)`` drawn from ``rng`` for
-    ``s = world.mass_scale > 0`` (body 1 first).  Trunk COM: ``trunk_com_offset`` (3
-    numbers, m) if given, else ``U(−c, c, 3)`` from ``rng`` for ``c = world.com_offset > 0``.
-    The draws happen in that order (masses, then the offset), so one generator gives one
-    world.  ``rng`` is needed only where something is drawn."""
-    # TODO(issue 12): the perturbed masses and COM are not propagated to the model's derived
-    # constants (mj_setConst); adding it is a physics fix that moves every number, so it
-    # belongs to issue 12, not to this restructure.
+    """``build_model(spec, world.draw(spec, rng, mass_factors=..., trunk_com_offset=...))``:
+    the first release's one-call builder (same draws, now a consistent robot)."""
     world = world or WorldConfig()
-    model = spec.make_model()
-    needs_rng = (mass_factors is None and world.mass_scale > 0) or (trunk_com_offset is None and world.com_offset > 0)
-    if needs_rng and rng is None:
-        raise BalanceEnvValueError("world_model needs an rng to draw a perturbed world (mass_scale or com_offset > 0)")
-    if mass_factors is not None:
-        f = finite_vector(mass_factors, "mass_factors", model.nbody)
-        if np.any(f <= 0):
-            raise BalanceEnvValueError(f"mass_factors must be {model.nbody} positive numbers, got {mass_factors!r}")
-        model.body_mass[:] *= f
-    elif world.mass_scale > 0:
-        for b in range(1, model.nbody):
-            model.body_mass[b] *= 1.0 + rng.uniform(-world.mass_scale, world.mass_scale)
-    if trunk_com_offset is not None:
-        model.body_ipos[spec.trunk_body_id] += finite_vector(trunk_com_offset, "trunk_com_offset", 3, "m")
-    elif world.com_offset > 0:
-        model.body_ipos[spec.trunk_body_id] += rng.uniform(-world.com_offset, world.com_offset, 3)
-    return model
+    return build_model(spec, world.draw(spec, rng, mass_factors=mass_factors, trunk_com_offset=trunk_com_offset))
 
 
 def noisy_measurement(meas: Measurement, world: WorldConfig, rng: np.random.Generator) -> Measurement:
-    """``meas`` with the world's sensor noise added (COG, then ZMP, then joint angles;
-    a zero std draws nothing)."""
+    """``meas`` with the world's first-release sensor noise added (COG, then ZMP, then
+    joint angles; a zero std draws nothing)."""
     if not world.noisy:
         return meas
     w, r = world, rng
