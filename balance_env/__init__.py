@@ -1,13 +1,19 @@
 """balance_env: the COG-Jacobian whole-body balancer (Sugihara & Nakamura, IROS 2002)
 on a MuJoCo HOAP-1, as a library and as Gymnasium environments.
 
-Environment ids (``gym.make("balance_env:balance_env/HOAP1Stand-v0")`` works without a
+Environment ids (``gym.make("balance_env:balance_env/HOAP1Stand-v1")`` works without a
 prior import):
 
-* ``balance_env/HOAP1Stand-v0``: standing pattern, a random push every 1–2 s of
+* ``balance_env/HOAP1Stand-v1``: standing pattern, a random push every 1–2 s of
   0.25–1.0 ``J_cap``; 10 s episodes (1000 agent steps of 10 ms).
-* ``balance_env/HOAP1Walk-v0``: the default 10-step walk, random pushes every 1–2 s of
+* ``balance_env/HOAP1Walk-v1``: the default 10-step walk, random pushes every 1–2 s of
   0.1–0.4 ``J_cap``; episodes as long as the walk plus 1 s (10.36 s, 1036 agent steps).
+
+Version 1 (:data:`ENV_VERSION`) is the version whose ``world=`` options are physical
+(consistent masses and inertias, servos, floor, contact, sensing: issue 12).  The ``-v0``
+ids stay registered with the same arguments so that first-release agents load; the
+nominal world of both is bit-identical to the first release's (CHANGELOG.md says what
+differs).
 
 Layout (the method's block diagram, bottom to top):
 
@@ -36,7 +42,7 @@ from gymnasium.envs.registration import register, registry
 
 from .balancer import Balancer, BalancerConfig
 from .controllers import CONTROLLERS, Controller, OpenLoop, make_controller
-from .env import BalanceEnv
+from .env import ENV_VERSION, BalanceEnv
 from .errors import BalanceEnvError
 from .mjcf import from_mjcf
 from .pattern import Pattern, PatternSample, standing_pattern
@@ -47,10 +53,11 @@ from .robot_spec import RobotSpec, RobotSpecError
 from .rollout import Rollout
 from .sim import Push, Simulation
 from .walking import walking_pattern
-from .world import WorldConfig, world_model
+from .world import WorldConfig, WorldSample, build_model, world_model
 
 __all__ = [
-    "STAND_ID", "WALK_ID", "BalanceEnv", "BalanceEnvError", "Balancer", "BalancerConfig", "CONTROLLERS",
+    "ENV_VERSION", "STAND_ID", "STAND_ID_V0", "WALK_ID", "WALK_ID_V0", "WorldSample", "build_model",
+    "BalanceEnv", "BalanceEnvError", "Balancer", "BalancerConfig", "CONTROLLERS",
     "Controller", "OpenLoop", "Pattern", "PatternSample", "Push", "PushConfig", "RobotSpec", "RobotSpecError",
     "Rollout", "Simulation", "WorldConfig", "biped25", "from_mjcf", "hoap1", "make_controller", "named_pattern",
     "standing_pattern", "strider", "walking_pattern", "world_model",
@@ -58,20 +65,25 @@ __all__ = [
 
 __version__ = "0.1.0"
 
-STAND_ID = "balance_env/HOAP1Stand-v0"
-WALK_ID = "balance_env/HOAP1Walk-v0"
+STAND_ID = f"balance_env/HOAP1Stand-v{ENV_VERSION}"
+WALK_ID = f"balance_env/HOAP1Walk-v{ENV_VERSION}"
+STAND_ID_V0 = "balance_env/HOAP1Stand-v0"
+WALK_ID_V0 = "balance_env/HOAP1Walk-v0"
 
-if STAND_ID not in registry:
-    register(
-        id=STAND_ID,
-        entry_point="balance_env.env:BalanceEnv",
-        max_episode_steps=1000,
-        kwargs={"pattern": "stand", "pushes": {"magnitude": (0.25, 1.0), "unit": "jcap", "interval": (1.0, 2.0)}},
-    )
-if WALK_ID not in registry:
-    register(
-        id=WALK_ID,
-        entry_point="balance_env.env:BalanceEnv",
-        max_episode_steps=1100,  # a bound: the env itself truncates at the walk's end + 1 s (1036 steps)
-        kwargs={"pattern": "walk", "pushes": {"magnitude": (0.1, 0.4), "unit": "jcap", "interval": (1.0, 2.0)}},
-    )
+for _id in (STAND_ID, STAND_ID_V0):
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="balance_env.env:BalanceEnv",
+            max_episode_steps=1000,
+            kwargs={"pattern": "stand",
+                    "pushes": {"magnitude": (0.25, 1.0), "unit": "jcap", "interval": (1.0, 2.0)}},
+        )
+for _id in (WALK_ID, WALK_ID_V0):
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="balance_env.env:BalanceEnv",
+            max_episode_steps=1100,  # a bound: the env itself truncates at the walk's end + 1 s (1036 steps)
+            kwargs={"pattern": "walk", "pushes": {"magnitude": (0.1, 0.4), "unit": "jcap", "interval": (1.0, 2.0)}},
+        )

@@ -57,11 +57,15 @@ from .render import EnvRenderer
 from .rewards import REWARD_TERMS, Reward
 from .robot import RobotSpec, hoap1
 from .rollout import Rollout
+from .sensing import Sensor, make_sensor
 from .sensors import Measurement
 from .sim import Simulation
 from .world import WorldConfig, WorldSample, build_model, noisy_measurement
 
-__all__ = ["BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES"]
+__all__ = ["ENV_VERSION", "BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES"]
+
+ENV_VERSION = 1
+"""The registered ids' version (``HOAP1Stand-v1``): 1 = issue 12's physical world options."""
 
 _TICK = 0.001
 _RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
@@ -160,6 +164,7 @@ class BalanceEnv(gym.Env):
         self.sim: Simulation | None = None
         self.rollout: Rollout | None = None
         self._rng_noise = np.random.default_rng(0)
+        self.sensor: Sensor | None = None
         self.world_sample: WorldSample | None = None
         self._steps = 0
         self._fallen = False
@@ -241,6 +246,9 @@ class BalanceEnv(gym.Env):
                                      trunk_com_offset=options.get("trunk_com_offset"))
         self.world_sample = sample
         self._rng_noise = np.random.default_rng(rng.integers(2**63))
+        self.sensor = None
+        if sample.sensing is not None:
+            self.sensor = make_sensor(spec, sample.sensing, np.random.default_rng(self._rng_noise.integers(2**63)))
         self.sim = sim = Simulation(spec, build_model(spec, sample), world=sample)
         gen = PushGenerator(spec, self.pattern, self.push_config, rng) if self.push_config else None
         if "pushes" in options:
@@ -346,7 +354,8 @@ class BalanceEnv(gym.Env):
 
     # ------------------------------------------------------------------ measurement
     def _measure(self, sim: Simulation) -> Measurement:
-        return noisy_measurement(sim.measure(), self.world, self._rng_noise)
+        meas = sim.measure() if self.sensor is None else self.sensor(sim)
+        return noisy_measurement(meas, self.world, self._rng_noise)
 
     def _observation(self, meas) -> np.ndarray:
         return self.layout.observe(self.sim, self.pattern, meas, self.rollout.last_record)

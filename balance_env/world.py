@@ -49,6 +49,7 @@ import numpy as np
 from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .options import finite_vector, real, real_range
 from .robot_spec import RobotSpec
+from .sensing import SensingConfig
 from .sensors import Measurement
 
 __all__ = ["CONTACT_MODES", "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample", "build_model",
@@ -117,8 +118,8 @@ class WorldConfig:
         tilt_rate_deg_s, tilt_max_deg, tilt_direction_deg: a slowly tilting floor, whose
             extra tilt is ``min(rate·t, max)`` towards the given downhill direction.
         contact: a preset of :data:`CONTACT_MODES` (``"model"``: the MJCF's).
-        sensing: the controller's sensing (:mod:`balance_env.sensing`'s ``SensingConfig``
-            or its dict); ``None``: the simulator's state (oracle).
+        sensing: the controller's sensing (a :class:`~balance_env.sensing.SensingConfig`,
+            its dict or a mode name); ``None``: the simulator's exact state (oracle).
         com_noise, zmp_noise, joint_noise: first-release sensor noise (std, m / m / rad,
             per tick), added after the sensing.
     """
@@ -261,7 +262,7 @@ class WorldSample:
         slope_deg, slope_direction_deg, tilt_rate_deg_s, tilt_max_deg, tilt_direction_deg:
             the floor (see :class:`WorldConfig`).
         contact: a :data:`CONTACT_MODES` preset.
-        sensing: the sensing config's dict, or ``None`` (oracle).
+        sensing: a :class:`~balance_env.sensing.SensingConfig`, or ``None`` (the exact oracle).
     """
 
     mass_factors: tuple[float, ...] | None = None
@@ -276,7 +277,7 @@ class WorldSample:
     tilt_max_deg: float = 0.0
     tilt_direction_deg: float = 0.0
     contact: str = "model"
-    sensing: Any = None
+    sensing: SensingConfig | None = None
 
     def __post_init__(self):
         s = object.__setattr__
@@ -319,6 +320,7 @@ class WorldSample:
     def as_dict(self) -> dict:
         """Plain JSON types (lists, floats, str, None)."""
         d = dataclasses.asdict(self)
+        d["sensing"] = None if self.sensing is None else self.sensing.as_dict()
         if d["mass_factors"] is not None:
             d["mass_factors"] = list(d["mass_factors"])
         if d["com_offsets"] is not None:
@@ -351,15 +353,16 @@ class WorldSample:
         return self
 
 
-def _sensing(value):
-    """The sensing field: ``None`` or a dict (kept as given); an object with ``as_dict`` becomes its dict."""
+def _sensing(value) -> SensingConfig | None:
+    """The sensing field as a :class:`~balance_env.sensing.SensingConfig`, or ``None`` for the
+    exact oracle (which is what a config with no noise, delay or observer is)."""
     if value is None:
         return None
-    if hasattr(value, "as_dict"):
-        return value.as_dict()
-    if isinstance(value, dict):
-        return dict(value)
-    raise BalanceEnvTypeError(f"world.sensing must be None, a SensingConfig or a dict, got {type(value).__name__}")
+    if not isinstance(value, (SensingConfig, dict, str)):
+        raise BalanceEnvTypeError(f"world.sensing must be None, a sensing mode name, a SensingConfig or a dict, "
+                                  f"got {type(value).__name__}")
+    cfg = SensingConfig.coerce(value)
+    return None if cfg.exact else cfg
 
 
 def _positive(values, name: str, size: int) -> np.ndarray:

@@ -357,3 +357,76 @@ def test_record_video_lasts_as_long_as_the_episode(tmp_path):
     (video,) = (tmp_path / "videos").glob("*.mp4")
     with VideoFileClip(str(video)) as clip:
         assert clip.duration == pytest.approx(1.0, abs=0.06)
+
+
+# ---------------------------------------------------------------- issue 12: the world as an option
+WORLD = {"mass_scale": 0.1, "link_com_offset": 0.005, "kp_scale": [0.5, 1.0], "joint_speed_limit": 5.0,
+         "slope_deg": [0.0, 2.0], "slope_direction_deg": [0.0, 360.0], "contact": "elliptic",
+         "sensing": {"mode": "estimated"}}
+
+
+def _qpos_run(env, n, **reset):
+    _, info = env.reset(**reset)
+    out = []
+    for _ in range(n):
+        env.step(np.zeros(env.action_space.shape))
+        out.append(env.unwrapped.data.qpos.copy())
+    return np.array(out), info
+
+
+def test_a_world_sample_in_the_reset_options_reproduces_the_drawn_world():
+    import json
+
+    drawn, info = _qpos_run(BalanceEnv(pushes=None, world=WORLD), 40, seed=3)
+    sample = json.loads(json.dumps(info["world"]))
+    assert sample["contact"] == "elliptic" and sample["sensing"]["mode"] == "estimated"
+    assert len(sample["mass_factors"]) == balance_env.hoap1().template.nbody
+    fixed, info2 = _qpos_run(BalanceEnv(pushes=None), 40, seed=11, options={"world": sample})
+    np.testing.assert_array_equal(drawn, fixed)
+    assert info2["world"] == info["world"]
+    again, _ = _qpos_run(BalanceEnv(pushes=None, world=WORLD), 40, seed=3)
+    np.testing.assert_array_equal(drawn, again)
+    other, _ = _qpos_run(BalanceEnv(pushes=None, world=WORLD), 40, seed=4)
+    assert not np.array_equal(drawn, other)
+
+
+def test_the_nominal_world_is_reported_and_changes_nothing():
+    env = BalanceEnv(pushes=None)
+    _, info = env.reset(seed=0)
+    assert info["world"] == balance_env.world.WorldSample().as_dict() and env.sensor is None
+    a, _ = _qpos_run(env, 30, seed=0)
+    b, _ = _qpos_run(BalanceEnv(pushes=None), 30, seed=0, options={"world": balance_env.world.WorldSample()})
+    np.testing.assert_array_equal(a, b)
+
+
+def test_estimated_sensing_reads_the_nominal_model_and_oracle_the_truth(spec):
+    offsets = [[0.0, 0.0, 0.0] for _ in range(spec.template.nbody)]
+    offsets[spec.trunk_body_id] = [0.02, 0.0, 0.0]
+    for sensing, true_cog in (("estimated", False), (None, True)):
+        env = BalanceEnv(pushes=None)
+        _, info = env.reset(seed=0, options={"world": {"com_offsets": offsets, "sensing": sensing}})
+        true = env.unwrapped.data.subtree_com[spec.root_body_id]
+        err = np.abs(info["com"] - true).max()
+        assert (err < 1e-12) if true_cog else (err > 1e-3)  # the trunk's 2 cm moves the true COG by ~1 cm
+
+
+@pytest.mark.parametrize("options, match", [
+    ({"world": {"mass_factors": [1.0, 1.0]}}, r"world.mass_factors must be \d+ positive numbers"),
+    ({"world": {"kp_scale": 0.0}}, r"world.kp_scale must be a finite number > 0"),
+    ({"world": {"mass": 1.0}}, r"unknown world sample key\(s\) \['mass'\]"),
+    ({"world": {}, "mass_factors": [1.0] * 22}, r"give 'world' .* not both"),
+    ({"world": [1.0]}, r"a world sample must be a dict"),
+])
+def test_bad_world_reset_options_are_refused(options, match):
+    with pytest.raises(balance_env.BalanceEnvError, match=match):
+        BalanceEnv(pushes=None).reset(seed=0, options=options)
+
+
+def test_version_1_ids_are_registered_next_to_version_0():
+    assert balance_env.ENV_VERSION == 1
+    assert balance_env.STAND_ID.endswith("-v1") and balance_env.WALK_ID.endswith("-v1")
+    for old, new in ((balance_env.STAND_ID_V0, balance_env.STAND_ID), (balance_env.WALK_ID_V0, balance_env.WALK_ID)):
+        a, b = gym.spec(old), gym.spec(new)
+        assert a.kwargs == b.kwargs and a.max_episode_steps == b.max_episode_steps
+    env = gym.make(balance_env.STAND_ID)
+    assert env.spec.id == "balance_env/HOAP1Stand-v1" and env.spec.version == 1
