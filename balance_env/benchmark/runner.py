@@ -7,6 +7,12 @@ in its pure-RL mode with a zero action: open loop again, through the other code 
 as a check), and saved agents ``ppo:PATH`` / ``sac:PATH`` or bundled ones ``ppo:NAME``
 (:func:`bundled_controllers`).
 
+A scenario's ``world`` (a :class:`balance_env.world.WorldSample` dict) is built with
+:func:`balance_env.world.build_model` and simulated by ``Simulation(..., world=)`` (servo
+and floor departures at run time); its sensing, when not the oracle, is the sensor of
+:func:`balance_env.sensing.make_sensor` (noise from a generator fixed by the scenario's
+index) and is what the controller sees; the metrics are always the true state.
+
 Every episode is checked for a fall every 10 ms, after the control period's last
 1 ms tick (the rule of :func:`balance_env.sim.fallen`, reference height
 ``RobotSpec.stand_trunk_height``), and its metrics are sampled at the same instants,
@@ -33,10 +39,11 @@ from ..pattern import Pattern
 from ..patterns import named_pattern
 from ..robot import RobotSpec, hoap1
 from ..rollout import Rollout, StepStatus
+from ..sensing import SensingConfig, make_sensor
 from ..sensors import Measurement
 from ..sim import Push, Simulation, fallen
 from ..support import support_margin
-from ..world import world_model
+from ..world import WorldSample, build_model, world_model
 from .suites import Scenario
 
 __all__ = [
@@ -209,10 +216,30 @@ class _Monitor:
                 "peak_joint_torque": self.peak_torque}
 
 
+def _sensor_rng(sc: Scenario) -> np.random.Generator:
+    """The sensor noise generator of a scenario (fixed by its suite-independent index)."""
+    return np.random.default_rng([int(sc.index), 0x5E45])
+
+
+def _world_sim(sc: Scenario, spec: RobotSpec) -> tuple[Simulation, Callable[[Simulation], Measurement] | None]:
+    """The scenario's simulation and the controller's sensor (``None``: exact state)."""
+    if sc.world is None:
+        return Simulation(spec, world_model(spec, mass_factors=sc.mass_factors,
+                                            trunk_com_offset=sc.trunk_com_offset)), None
+    sample = WorldSample.from_dict(sc.world).check(spec)
+    sim = Simulation(spec, build_model(spec, sample), world=sample)
+    sensing = SensingConfig.coerce(sample.sensing)
+    if sensing.exact:
+        return sim, None
+    sensor = make_sensor(spec, sensing, _sensor_rng(sc))
+    sensor.reset()
+    return sim, sensor
+
+
 def _run_analytic(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], on_check: CheckHook | None) -> dict:
     pattern = named_pattern(spec, sc.pattern)
-    sim = Simulation(spec, world_model(spec, mass_factors=sc.mass_factors, trunk_com_offset=sc.trunk_com_offset))
-    ro = Rollout(sim, make_controller(name, spec), pattern, check_period=CHECK_PERIOD)
+    sim, sense = _world_sim(sc, spec)
+    ro = Rollout(sim, make_controller(name, spec), pattern, sense=sense, check_period=CHECK_PERIOD)
     for p in pushes:
         ro.schedule(Push(p["start"], tuple(p["impulse"]), p.get("duration", 0.05)))
     ro.reset()
@@ -221,7 +248,7 @@ def _run_analytic(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], 
     def check(r: Rollout, status: StepStatus) -> None:
         if on_check is not None:
             on_check(r.sim)
-        mon.sample(r.sim, status.meas)
+        mon.sample(r.sim, status.meas if sense is None else None)  # the metrics: the true state
 
     res = ro.run(sc.duration, on_check=check)
     return mon.result(res.fell, round(res.time_of_fall, 3) if res.fell else None, res.unstable)
@@ -253,6 +280,8 @@ def _run_env(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], on_ch
                       episode_duration=sc.duration, world=None)
     env = BalanceEnv(robot=spec, **env_kwargs)
     options: dict[str, Any] = {"pushes": pushes}
+    if sc.world is not None:
+        options["world"] = dict(sc.world)
     if sc.mass_factors is not None:
         options["mass_factors"] = list(sc.mass_factors)
     if sc.trunk_com_offset is not None:

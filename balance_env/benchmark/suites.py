@@ -18,7 +18,43 @@ Suites (``SUITES``):
 * ``walk-mismatch``: walking, no pushes, link masses × U[0.9, 1.1], trunk COM offset
   U[−10, 10] mm per axis, against the nominal controller.
 * ``envelope``: 16 directions × {standing, mid single support of the walk}; the result
-  per controller is the largest single push survived, by bisection to 0.05 N·s.
+  per controller is the largest single push survived, by bisection to 0.05 N·s.  It is
+  a **picture only**: survival is not monotone in the impulse (a push that falls at
+  0.63 N·s can be survived at 0.85), so a bisection can miss a falling band below the
+  level it reports.  Critical levels are read from the fall-rate grids of the level
+  suites instead (pushes at random times and directions, the fall rate per level).
+
+The discriminating suites (issue 12): every one draws a **world** per scenario
+(:meth:`balance_env.world.WorldConfig.draw`, stored as the scenario's ``world``, a
+:class:`balance_env.world.WorldSample` dict with its sensing), so every controller
+meets exactly the same robot.  Model error (:func:`model_error_world`): link masses
+(and their inertias) × U[0.9, 1.1], every link's COM shifted U[−3, 3] mm per axis, and
+the trunk's COM shifted :data:`TRUNK_COM_SHIFT` = 25 mm horizontally in a uniform
+direction (plus its U[−3, 3] mm).  (The issue's hand trial: a 20 mm lateral trunk
+offset makes open loop fall while walking, which the method's COG feedback prevents.)
+Sensing is the oracle (the simulator's true COG, as in the paper's simulation) unless
+the name ends in ``-estimated`` (COG and its velocity from the measured joint angles
+and trunk orientation through the *nominal* model, :mod:`balance_env.sensing`, as a
+real robot has it).
+
+* ``stand-model-push``: standing 5 s on a model-error robot, one 50 ms push at
+  t ∈ U[1, 2] s, direction uniform, at :data:`MODEL_PUSH_STAND_LEVELS` × ``J_cap``.
+* ``walk-model-push``: the default walk on a model-error robot, one 50 ms push at
+  a random time of the walking phase, direction uniform, at :data:`MODEL_PUSH_WALK_LEVELS` N·s.
+* ``stand-model-error`` / ``stand-model-error-estimated``: standing 5 s, no pushes, a
+  model-error robot (the two are the same worlds, sensed two ways).
+* ``walk-model-error`` / ``walk-model-error-estimated``: the default walk, no pushes, a
+  model-error robot (same worlds, sensed two ways).
+* ``stand-soft-servo``: standing 5 s with servos kp × U[0.2, 0.5] (400–1000 N m/rad;
+  kv/kp kept), one 50 ms push at t ∈ U[1, 2] s, direction uniform, at
+  :data:`SOFT_STAND_LEVELS` × ``J_cap``.
+* ``walk-soft-servo``: the default walk, no pushes, servos kp × U[0.2, 0.5] (kv/kp kept).
+* ``stand-sustained``: the nominal robot standing 6 s, one push lasting U[0.2, 1.0] s
+  from t ∈ U[1, 2] s, direction uniform, of constant force :data:`SUSTAINED_LEVELS` N
+  (the level; the impulse is force × duration).
+* ``stand-slope``: standing 10 s on a floor that tilts from flat from t = 0 at
+  U[1, 3] °/s towards a uniform direction, up to the level :data:`SLOPE_LEVELS` (°),
+  then stays; no pushes.
 """
 
 from __future__ import annotations
@@ -35,15 +71,50 @@ from ..pattern import Pattern
 from ..patterns import named_pattern
 from ..pushes import make_push
 from ..robot import RobotSpec, hoap1
+from ..world import WorldConfig
 
 __all__ = [
-    "SUITES", "STAND_LEVELS", "WALK_LEVELS", "ENVELOPE_DIRECTIONS", "Scenario", "make_suite", "scenario_hash",
+    "SUITES", "STAND_LEVELS", "WALK_LEVELS", "ENVELOPE_DIRECTIONS", "MODEL_ERROR", "MODEL_PUSH_STAND_LEVELS",
+    "MODEL_PUSH_WALK_LEVELS", "TRUNK_COM_SHIFT", "model_error_world", "SOFT_STAND_LEVELS", "SUSTAINED_LEVELS",
+    "SLOPE_LEVELS", "LEVEL_UNITS",
+    "DISCRIMINATING_SUITES", "Scenario", "make_suite", "scenario_hash", "level_unit",
 ]
 
 STAND_LEVELS = (0.5, 0.75, 1.0, 1.25, 1.5)
 WALK_LEVELS = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
-SUITES = ("stand-levels", "stand-random", "walk-levels", "walk-random", "walk-mismatch", "envelope")
+MODEL_PUSH_STAND_LEVELS = (0.5, 0.75, 1.0, 1.25)
+MODEL_PUSH_WALK_LEVELS = (0.5, 1.0, 1.5, 2.0)
+SOFT_STAND_LEVELS = (0.25, 0.5, 0.75, 1.0)
+SUSTAINED_LEVELS = (4.0, 6.0, 8.0, 10.0, 12.0)
+SLOPE_LEVELS = (3.0, 6.0, 9.0, 12.0)
+#: The model error of the model-error suites (a :class:`balance_env.world.WorldConfig` dict).
+MODEL_ERROR = {"mass_scale": 0.1, "link_com_offset": 0.003}
+#: The trunk COM shift of the model-error worlds (m, horizontal, uniform direction).
+TRUNK_COM_SHIFT = 0.025
+_SOFT = {"kp_scale": (0.2, 0.5)}
+_ESTIMATED = {"mode": "estimated"}
+DISCRIMINATING_SUITES = (
+    "stand-model-push", "walk-model-push", "stand-model-error", "stand-model-error-estimated", "walk-model-error",
+    "walk-model-error-estimated", "stand-soft-servo", "walk-soft-servo", "stand-sustained", "stand-slope",
+)
+SUITES = ("stand-levels", "stand-random", "walk-levels", "walk-random", "walk-mismatch", "envelope",
+          *DISCRIMINATING_SUITES)
 _SUITE_IDS = {name: k for k, name in enumerate(SUITES)}
+# the two sensings of one model-error suite draw the same worlds
+_SUITE_IDS["stand-model-error-estimated"] = _SUITE_IDS["stand-model-error"]
+_SUITE_IDS["walk-model-error-estimated"] = _SUITE_IDS["walk-model-error"]
+#: The unit of a suite's push level ("" for the suites without levels).
+LEVEL_UNITS = {"stand-levels": "× J_cap", "stand-random": "", "walk-levels": "N·s", "walk-random": "",
+               "walk-mismatch": "", "envelope": "N·s", "stand-model-push": "× J_cap", "walk-model-push": "N·s",
+               "stand-model-error": "", "stand-model-error-estimated": "", "walk-model-error": "",
+               "walk-model-error-estimated": "", "stand-soft-servo": "× J_cap", "walk-soft-servo": "",
+               "stand-sustained": "N", "stand-slope": "°"}
+
+
+def level_unit(suite: str) -> str:
+    """The unit of ``suite``'s push levels (``"× J_cap"``, ``"N·s"``, ``"N"``, ``"°"``;
+    ``""`` where it has none)."""
+    return LEVEL_UNITS.get(suite, "× J_cap" if suite.startswith("stand") else "N·s")
 ENVELOPE_DIRECTIONS = 16
 
 
@@ -51,8 +122,11 @@ ENVELOPE_DIRECTIONS = 16
 class Scenario:
     """One episode's conditions (JSON-serialisable): the pattern, the duration (s), the
     scripted pushes (dicts as :func:`balance_env.pushes.make_push` records them, impulse
-    in N·s), the push level of a level suite, and the world perturbation (link mass
-    factors, trunk COM offset in m) if any."""
+    in N·s), the push level of a level suite, and the world perturbation: the
+    first-release link mass factors and trunk COM offset (m), or ``world``, a whole
+    :class:`balance_env.world.WorldSample` dict (servos, floor, contact, sensing too).
+    ``world`` is left out of :meth:`as_dict` when ``None``, so the first-release suites
+    keep their scenario hashes."""
 
     suite: str
     index: int
@@ -62,10 +136,13 @@ class Scenario:
     level: float | None = None
     mass_factors: tuple[float, ...] | None = None
     trunk_com_offset: tuple[float, float, float] | None = None
+    world: dict | None = None
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["pushes"] = [dict(p) for p in self.pushes]
+        if self.world is None:
+            del d["world"]
         return d
 
     @classmethod
@@ -82,8 +159,8 @@ class Scenario:
                       "trunk_com_offset": tuple(off) if off else None})
 
 
-def _push_dict(spec, pattern, start, magnitude, direction, unit) -> dict:
-    _, rec = make_push(spec, pattern, start, magnitude, direction, unit)
+def _push_dict(spec, pattern, start, magnitude, direction, unit, duration: float = 0.05) -> dict:
+    _, rec = make_push(spec, pattern, start, magnitude, direction, unit, duration)
     return {"start": round(rec.start, 3), "impulse": list(rec.impulse), "duration": rec.duration,
             "magnitude": rec.magnitude, "direction": rec.direction, "j_cap": rec.j_cap, "ratio": rec.ratio}
 
@@ -117,6 +194,68 @@ def _random_pushes(spec, pat, rng, until: float, lo: float, hi: float) -> tuple[
     return tuple(pushes)
 
 
+def _world(spec: RobotSpec, config: dict, rng: np.random.Generator) -> dict:
+    """One world drawn from ``config`` (a WorldConfig dict) as a WorldSample dict."""
+    return WorldConfig.coerce(config).draw(spec, rng).as_dict()
+
+
+def model_error_world(spec: RobotSpec, rng: np.random.Generator, sensing: dict | None = None) -> dict:
+    """One model-error world (a WorldSample dict): the trunk COM shifted
+    :data:`TRUNK_COM_SHIFT` in a uniform horizontal direction (drawn first), then
+    :data:`MODEL_ERROR` drawn by :meth:`balance_env.world.WorldConfig.draw`."""
+    phi = float(rng.uniform(0.0, 2 * np.pi))
+    shift = [TRUNK_COM_SHIFT * float(np.cos(phi)), TRUNK_COM_SHIFT * float(np.sin(phi)), 0.0]
+    return WorldConfig.coerce({**MODEL_ERROR, "sensing": sensing}).draw(spec, rng, trunk_com_offset=shift).as_dict()
+
+
+def _discriminating(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    out: list[Scenario] = []
+    stand, walk = named_pattern(spec, "stand"), named_pattern(spec, "walk")
+    walk_dur = round(walk.duration + 1.0, 3)
+    lo, hi = _walk_window(walk)
+    estimated = name.endswith("-estimated")
+    base = name.removesuffix("-estimated")
+
+    def add(pattern: str, duration: float, pushes: tuple = (), level: float | None = None,
+            world: dict | None = None) -> None:
+        out.append(Scenario(name, len(out), pattern, duration, tuple(pushes), level, world=world))
+
+    if base in ("stand-model-push", "stand-soft-servo"):
+        levels = MODEL_PUSH_STAND_LEVELS if base == "stand-model-push" else SOFT_STAND_LEVELS
+        for level in levels:
+            for _ in range(episodes):
+                world = model_error_world(spec, rng) if base == "stand-model-push" else _world(spec, _SOFT, rng)
+                t, d = float(rng.uniform(1.0, 2.0)), float(rng.uniform(0, 2 * np.pi))
+                add("stand", 5.0, (_push_dict(spec, stand, t, level, d, "jcap"),), level, world)
+    elif base == "walk-model-push":
+        for level in MODEL_PUSH_WALK_LEVELS:
+            for _ in range(episodes):
+                world = model_error_world(spec, rng)
+                t, d = float(rng.uniform(lo, hi)), float(rng.uniform(0, 2 * np.pi))
+                add("walk", walk_dur, (_push_dict(spec, walk, t, level, d, "Ns"),), level, world)
+    elif base in ("stand-model-error", "walk-model-error"):
+        for _ in range(episodes):
+            world = model_error_world(spec, rng, _ESTIMATED if estimated else None)
+            add("stand", 5.0, world=world) if base == "stand-model-error" else add("walk", walk_dur, world=world)
+    elif base == "walk-soft-servo":
+        for _ in range(episodes):
+            add("walk", walk_dur, world=_world(spec, _SOFT, rng))
+    elif base == "stand-sustained":
+        for level in SUSTAINED_LEVELS:
+            for _ in range(episodes):
+                t, d = float(rng.uniform(1.0, 2.0)), float(rng.uniform(0, 2 * np.pi))
+                dur = round(float(rng.uniform(0.2, 1.0)), 3)
+                push = _push_dict(spec, stand, t, level * dur, d, "Ns", dur)
+                add("stand", 6.0, (push,), level)
+    else:  # stand-slope
+        for level in SLOPE_LEVELS:
+            for _ in range(episodes):
+                rate, d = float(rng.uniform(1.0, 3.0)), float(rng.uniform(0.0, 360.0))
+                add("stand", 10.0, (), level, _world(spec, {"tilt_rate_deg_s": rate, "tilt_max_deg": level,
+                                                            "tilt_direction_deg": d}, rng))
+    return out
+
+
 def make_suite(name: str, episodes: int, seed: int = 0, spec: RobotSpec | None = None) -> list[Scenario]:
     """The scenario list of suite ``name``: ``episodes`` per level for the level
     suites, in all for the others; ``envelope`` has 2 × 16 fixed scenarios."""
@@ -126,6 +265,8 @@ def make_suite(name: str, episodes: int, seed: int = 0, spec: RobotSpec | None =
         raise BalanceEnvValueError(f"episodes must be a positive integer, got {episodes!r}")
     spec = spec or hoap1()
     rng = np.random.default_rng([int(seed), _SUITE_IDS[name], 20021])
+    if name in DISCRIMINATING_SUITES:
+        return _discriminating(name, episodes, spec, rng)
     out: list[Scenario] = []
     if name == "stand-levels":
         pat = named_pattern(spec, "stand")
