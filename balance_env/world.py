@@ -27,12 +27,17 @@ Where the defaults and the options' physical values come from:
   are relative to the floor, and the ZMP of a statue moves downhill by ``h·tan α``);
 * contact: ``"model"`` is the MJCF's setting (pyramidal cone, condim 3, no noslip);
   the other presets of :data:`CONTACT_MODES` are the anti-creep measures MuJoCo's
-  documentation recommends, measured by ``scripts/measure_contact.py`` (CHANGELOG.md
-  has the table).
+  documentation recommends (elliptic cone with ``impratio`` > 1, torsional friction by
+  ``condim``, ``noslip_iterations``), measured by ``scripts/measure_contact.py``
+  (CHANGELOG.md has the table); :data:`RECOMMENDED_CONTACT` is the one chosen.
 
 :func:`world_model` (the former one-call builder, with the ``mass_factors`` /
 ``trunk_com_offset`` overrides of the first release) and :func:`noisy_measurement`
 (the first release's sensor noise fields) are kept.
+
+The module is longer than 400 lines on purpose: the distribution, the sample and the
+builder share one list of fields, their units and their checks, and reading them in one
+place is what keeps a field from being drawn but never built (or built but not drawn).
 """
 
 from __future__ import annotations
@@ -52,8 +57,8 @@ from .robot_spec import RobotSpec
 from .sensing import SensingConfig
 from .sensors import Measurement
 
-__all__ = ["CONTACT_MODES", "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample", "build_model",
-           "world_model", "noisy_measurement", "floor_gravity"]
+__all__ = ["CONTACT_MODES", "RECOMMENDED_CONTACT", "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample",
+           "build_model", "world_model", "noisy_measurement", "floor_gravity"]
 
 HOAP_JOINT_SPEED_LIMIT = 5.0
 """HOAP's servo speed limit (rad/s), issue 12 §2: ``joint_speed_limit=5.0`` models it."""
@@ -66,6 +71,14 @@ CONTACT_MODES = {
     "elliptic_noslip": "elliptic cone, impratio 10, and 10 noslip iterations",
 }
 """Contact presets (``WorldConfig.contact``); see ``scripts/measure_contact.py`` for their slip and cost."""
+
+RECOMMENDED_CONTACT = "elliptic_noslip"
+"""The measured choice against creep (CHANGELOG.md, ``scripts/measure_contact.py``): after
+1–2.4 N·s no-tip pushes the soles move 0.035 mm at most (the model's contact: 0.50 mm), a
+statue on a 5°/10° slope does not creep (model: 0.41 / 1.28 mm/s), yaw after a tip 0.004°
+(model 0.15°), at the same cost per tick (61 against 60 µs).  Not the default: the
+nominal model's contact stays as it is (``"model"``), so that the nominal world is
+unchanged; suites that want realism name it."""
 
 _DIST = ("kp_scale", "kv_scale", "kp", "kv", "torque_limit", "joint_speed_limit", "slope_deg",
          "slope_direction_deg", "tilt_rate_deg_s", "tilt_max_deg", "tilt_direction_deg")

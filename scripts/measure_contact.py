@@ -1,12 +1,17 @@
 """Foot slip and yaw under pushes, for each contact preset of ``balance_env.world.CONTACT_MODES``.
 
 Standing: the pure method (``cog_jacobian``) is pushed once at t = 0.5 s (50 ms pushes of
-several sizes and directions) and run to t = 3 s; for every episode that does not fall,
-the script reports each sole's horizontal displacement (mm) and yaw (deg) between t = 0
-and the end, and whether a sole lifted (its sensors read zero for a tick: a tip).
+1, 2 and 2.4 N·s forward, left, backward, right) and run to t = 3 s; for every episode
+that does not fall, each sole's horizontal displacement (mm) and yaw (deg) between t = 0
+and the end, split by whether a sole lifted (its sensors read zero for a tick after the
+push: a tip, after which the sole lands where it lands) or not (a no-tip push: any
+displacement is creep).
 Walking: the 10-step walk with a push at t = 2.0 s; the slip of each sole while the
 pattern has it on the floor (largest displacement from where it stood at the start of
 that support phase, mm) and the trunk's final yaw against the pattern's (deg).
+Slope: a statue (servo targets held at the standing posture) on a 5° and a 10° floor; its
+soles' creep downhill between t = 1 s and 3 s (mm/s; the friction cone, μ = 1, would hold
+it up to 45°).
 Cost: wall time per simulated tick of an unpushed 2 s stand (median of 5, modes interleaved).
 
     MUJOCO_GL=egl .venv/bin/python scripts/measure_contact.py [--modes model,noslip] [--quick]
@@ -99,6 +104,19 @@ def walk_episode(spec, mode: str, push) -> dict:
             "stance_slip_mm": 1000 * slip[0], "trunk_yaw_deg": abs(yaw_true)}
 
 
+def slope_creep(spec, mode: str, degrees: float) -> float:
+    """Downhill creep (mm/s) of a statue's right sole between t = 1 s and t = 3 s."""
+    sample = WorldSample(slope_deg=degrees, contact=mode)
+    sim = Simulation(spec, build_model(spec, sample), world=sample)
+    s = spec.sole_site_ids[0]
+    x = []
+    for i in range(3000):
+        sim.step(spec.stand_joint_angles)
+        if i + 1 in (1000, 3000):
+            x.append(float(sim.data.site_xpos[s, 0]))
+    return 1000 * (x[1] - x[0]) / 2.0
+
+
 def tick_costs(spec, modes, rounds: int = 5) -> dict[str, float]:
     """Median wall time (s) per tick of an unpushed 2 s stand, the modes interleaved
     round by round (so that a busy machine slows all of them alike)."""
@@ -129,24 +147,30 @@ def main(argv=None) -> int:
     sizes = STAND_SIZES[-1:] if args.quick else STAND_SIZES
     rows = []
     costs = tick_costs(spec, modes)
-    print("| contact | stand: survived | max sole slip mm | max sole yaw deg | lifted | walk: falls | "
-          "max stance slip mm | max trunk yaw deg | µs/tick |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| contact | stand: survived | no-tip slip mm | no-tip yaw deg | tipped: shift mm | tipped: yaw deg | "
+          "walk: falls | "
+          "max stance slip mm | max trunk yaw deg | slope creep 5° / 10° mm/s | µs/tick |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for mode in modes:
         stand = [stand_episode(spec, mode, s, d) for s in sizes for d in STAND_DIRS]
         ok = [e for e in stand if not e["fell"]]
         walk = [] if (args.quick or args.no_walk) else [walk_episode(spec, mode, p) for p in WALK_PUSHES]
         cost = costs[mode]
-        row = {"contact": mode, "stand": stand, "walk": walk, "us_per_tick": 1e6 * cost}
+        creep = [slope_creep(spec, mode, a) for a in (5.0, 10.0)]
+        row = {"contact": mode, "stand": stand, "walk": walk, "slope_creep_mm_s": creep, "us_per_tick": 1e6 * cost}
         rows.append(row)
-        slip = max((e["slip_mm"] for e in ok), default=math.nan)
-        yaw = max((e["yaw_deg"] for e in ok), default=math.nan)
-        lifted = sum(e["lifted"] for e in ok)
+        flat = [e for e in ok if not e["lifted"]]
+        tipped = [e for e in ok if e["lifted"]]
+        slip = max((e["slip_mm"] for e in flat), default=math.nan)
+        yaw = max((e["yaw_deg"] for e in flat), default=math.nan)
+        t_slip = max((e["slip_mm"] for e in tipped), default=math.nan)
+        t_yaw = max((e["yaw_deg"] for e in tipped), default=math.nan)
         wf = sum(e["fell"] for e in walk)
         ws = max((e["stance_slip_mm"] for e in walk), default=math.nan)
         wy = max((e["trunk_yaw_deg"] for e in walk), default=math.nan)
-        print(f"| {mode} | {len(ok)}/{len(stand)} | {slip:.3f} | {yaw:.3f} | {lifted} | {wf}/{len(walk)} | "
-              f"{ws:.3f} | {wy:.3f} | {1e6 * cost:.0f} |", flush=True)
+        print(f"| {mode} | {len(ok)}/{len(stand)} | {slip:.3f} ({len(flat)}) | {yaw:.4f} | {t_slip:.3f} "
+              f"({len(tipped)}) | {t_yaw:.3f} | {wf}/{len(walk)} | "
+              f"{ws:.3f} | {wy:.3f} | {creep[0]:.3f} / {creep[1]:.3f} | {1e6 * cost:.0f} |", flush=True)
     if args.json:
         atomic_write(args.json, json.dumps(rows, indent=1))
     return 0
