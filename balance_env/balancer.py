@@ -24,14 +24,23 @@ from typing import NamedTuple
 import numpy as np
 
 from ._jit import njit
+from .errors import BalanceEnvValueError
+from .options import real
 from .pattern import PatternSample, standing_pattern
 from .phase1 import PendulumGains, ReferentialCOG
 from .phase2 import WholeBodySolver
 from .robot import RobotSpec
+from .sensing import ZMPOffsetObserver
 from .sensors import Measurement
 from .support import ConvexPolygon, support_polygon
 
 __all__ = ["BalancerConfig", "BalancerRecord", "Balancer"]
+
+
+#: How far inside the support polygon (m) the measured and the referential ZMP must be
+#: for the ZMP observer to learn from a tick (at the edge the sole tips and the real
+#: ZMP cannot follow the referential one).
+_OBSERVER_MARGIN = 0.005
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,6 +70,27 @@ class BalancerConfig:
             ``cog_jacobian_world`` controller).
         guard_margin, guard_release: the contact guard's thresholds (m; fraction of
             the sole's smaller half-extent).
+        gain_ratio: with ``gains=None``, ``k_p = gain_ratio·ζ`` of
+            :meth:`PendulumGains.critically_damped` (default 2, the pure method's).
+        damping_scale: with ``gains=None``, the horizontal ``k_d`` times this (default 1).
+            Below 1 it keeps phase 1's derivative term from pumping the compliant-servo
+            mode (about 3 Hz on HOAP-1 at servo kp 500, docs/diagnosis.md).
+        vertical: ``absolute`` (the paper's law: the measured COG height is driven to the
+            pattern's) or ``relative``: the COG height offset found at :meth:`Balancer.reset`
+            is the model's error, kept as a bias, and only changes of height are fed back
+            (a robot whose true COG sits lower than its model's in the same posture is not
+            driven onto stretched knees; docs/diagnosis.md).
+        zmp_correction: the time constant (s) of the ZMP observer, or 0 (off, the paper's
+            law).  When on, the horizontal COG fed to phase 1 is the sensed COG plus an
+            offset ``ô`` corrected each tick by the innovation ``ν = x_Z,measured −
+            ʳᵉᶠx_Z,previous``: phase 1's referential ZMP is where the ZMP should be if
+            the corrected COG were the true one (``ʳᵉᶠx_Z = x − ʳᵉᶠẍ/ζ``), so a
+            persistent difference is the COG the sensing cannot see (e.g. an estimated
+            COG on a robot with a COM offset); ``ô += Δt/τ ν``, a first-order observer
+            of time constant τ.  Corrected only on ticks where the soles carry at least
+            half the nominal weight and both the measured and the previous referential
+            ZMP lie 5 mm inside the support polygon (at the edge the sole tips and the
+            real ZMP cannot follow the referential one).
     """
 
     joints: str | Sequence[str] = "whole_body"
@@ -73,6 +103,10 @@ class BalancerConfig:
     com_frame: str = "support_sole"
     guard_margin: float = 0.006
     guard_release: float = 0.05
+    gain_ratio: float = 2.0
+    damping_scale: float = 1.0
+    vertical: str = "absolute"
+    zmp_correction: float = 0.0
 
 
 class BalancerRecord(NamedTuple):
@@ -121,7 +155,19 @@ class Balancer:
         else:
             joints = spec.joint_index(list(config.joints))
         self.joints = joints
-        self.nominal_gains = config.gains or PendulumGains.critically_damped(self._stand_com_height())
+        if config.vertical not in ("absolute", "relative"):
+            raise BalanceEnvValueError(f"vertical must be 'absolute' or 'relative', got {config.vertical!r}")
+        real(config.gain_ratio, "gain_ratio", lo=1.0, lo_open=True)
+        real(config.damping_scale, "damping_scale", lo=0.0, lo_open=True)
+        real(config.zmp_correction, "zmp_correction", lo=0.0, unit="s")
+        self.nominal_gains = config.gains or self._default_gains()
+        self._relative_z = config.vertical == "relative"
+        self._z_bias = 0.0
+        self._zmp_obs = ZMPOffsetObserver(config.zmp_correction) if config.zmp_correction > 0 else None
+        self._expected_zmp = None
+        self._need_polygon = self._need_polygon or self._zmp_obs is not None
+        self._min_force = 0.5 * spec.total_mass * 9.81
+        self._dt = float(dt)
         self.phase1 = ReferentialCOG(spec.total_mass, self.nominal_gains, dt,
                                      clamp=config.clamp_zmp, velocity_source=config.velocity_source)
         weights = np.ones(spec.n_joints) if config.weights is None else np.asarray(config.weights, dtype=float)
@@ -131,6 +177,16 @@ class Balancer:
         self.guarded = False
         self._polygon_key = None
         self._polygon = None
+
+    def _default_gains(self) -> PendulumGains:
+        cfg = self.config
+        if cfg.gain_ratio == 2.0:  # the pure method's call, unchanged
+            gains = PendulumGains.critically_damped(self._stand_com_height())
+        else:
+            gains = PendulumGains.critically_damped(self._stand_com_height(), ratio=cfg.gain_ratio)
+        if cfg.damping_scale != 1.0:
+            gains = gains.scaled((1.0, 1.0, 1.0), (cfg.damping_scale, cfg.damping_scale, 1.0))
+        return gains
 
     def _stand_com_height(self) -> float:
         p = standing_pattern(self.spec)
@@ -151,8 +207,34 @@ class Balancer:
     def reset(self, meas: Measurement, sample: PatternSample) -> None:
         """Start at rest from the measured state: ʳᵉᶠθ = measured angles."""
         self.theta_ref = np.clip(np.asarray(meas.theta, dtype=float), self.phase2.lo, self.phase2.hi)
-        self.phase1.reset(meas.com, sample.com)
         self.guarded = False
+        if self._zmp_obs is not None:
+            self._zmp_obs.reset()
+        self._expected_zmp = None
+        if not self._relative_z:
+            self.phase1.reset(meas.com, sample.com)
+            return
+        self._z_bias = 0.0
+        self._z_bias = float(self._sensed_com(meas, sample, update=False)[2] - sample.com[2])
+        com = np.array(meas.com, dtype=float)
+        com[2] -= self._z_bias
+        self.phase1.reset(com, sample.com)
+
+    def _sensed_com(self, meas: Measurement, now: PatternSample, update: bool = True) -> np.ndarray:
+        """The COG phase 1 sees, in its frame, with the variants' corrections (new array;
+        ``update``: feed this tick's ZMP to the observer)."""
+        com = np.array(meas.com, dtype=float)
+        if self._zmp_obs is not None:
+            loaded = float(meas.sole_force[0] + meas.sole_force[1]) >= self._min_force
+            if update and loaded and self._expected_zmp is not None and np.isfinite(meas.zmp[0]) \
+                    and self.polygon(now).margin(meas.zmp) > _OBSERVER_MARGIN:
+                self._zmp_obs.correct(np.asarray(meas.zmp[:2]) - self._expected_zmp, self._dt)
+            com[:2] += self._zmp_obs.offset
+        if self._sole_frame:
+            k = 0 if now.support_foot == "right" else 1
+            com = _in_pattern_sole_frame(com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
+        com[2] -= self._z_bias
+        return com
 
     def polygon(self, sample: PatternSample) -> ConvexPolygon:
         """The pattern's support polygon at ``sample`` (cached while it is unchanged)."""
@@ -176,7 +258,9 @@ class Balancer:
         polygon = self.polygon(now) if self._need_polygon else None
         com_cmd = now.com
         com = meas.com
-        if self._sole_frame:
+        if self._relative_z or self._zmp_obs is not None:
+            com = self._sensed_com(meas, now)
+        elif self._sole_frame:
             k = 0 if now.support_foot == "right" else 1
             com = _in_pattern_sole_frame(com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
         if cfg.contact_guard:
@@ -184,6 +268,9 @@ class Balancer:
             if self.guarded:
                 return self._guarded_step(com, now, nxt)
         p1 = self.phase1.step(com, com_cmd, now.zmp, now.fz, polygon)
+        if self._zmp_obs is not None:
+            inside = polygon.margin(p1.zmp_ref) > _OBSERVER_MARGIN
+            self._expected_zmp = p1.zmp_ref[:2].copy() if inside else None
         dx = p1.dx
         if dx_residual is not None:
             dx = dx + dx_residual
@@ -198,6 +285,7 @@ class Balancer:
         replay the pattern's own increment on top of it; phase 1 carries the pattern's
         COG motion so that it resumes smoothly when the guard releases."""
         dx = np.asarray(nxt.com) - np.asarray(now.com)
+        self._expected_zmp = None
         self.phase1.reset(com, now.com, dx=dx)
         lo, hi = self.phase2.lo, self.phase2.hi
         self.theta_ref = np.minimum(np.maximum(self.theta_ref + (nxt.theta - now.theta), lo), hi)

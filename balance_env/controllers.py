@@ -15,6 +15,19 @@ name                      what it is
 ``cog_jacobian_clamped``  whole body, referential ZMP clamped to the support polygon
 ``cog_jacobian_guarded``  the engineered variant: clamped, plus the contact guard
                           (see :class:`balance_env.balancer.Balancer`)
+``cog_jacobian_zrel``     the pure method, COG height fed back relative to the
+                          offset found at reset (``vertical="relative"``): a robot
+                          lighter or heavier than its model is not driven to the
+                          model's COG height (docs/diagnosis.md, lighter trunk)
+``cog_jacobian_soft``     the pure method with half the horizontal derivative gain
+                          (``damping_scale=0.5``): no 3 Hz rocking on soft servos
+                          (docs/diagnosis.md, servos kp 500)
+``cog_jacobian_zmp``      ``cog_jacobian_zrel`` plus the pattern-aware ZMP observer
+                          (``zmp_correction=1`` s): corrects a COG estimate that
+                          the model error biases (estimated sensing)
+``cog_jacobian_robust``   the three fixes together (relative height, half the
+                          derivative gain, ZMP observer): the best analytic
+                          controller of docs/diagnosis.md
 ========================  ======================================================
 """
 
@@ -58,6 +71,11 @@ CONTROLLERS: dict[str, BalancerConfig | None] = {
     "cog_jacobian_world": BalancerConfig(joints="whole_body", com_frame="world"),
     "cog_jacobian_clamped": BalancerConfig(joints="whole_body", clamp_zmp=True),
     "cog_jacobian_guarded": BalancerConfig(joints="whole_body", clamp_zmp=True, contact_guard=True),
+    "cog_jacobian_zrel": BalancerConfig(joints="whole_body", vertical="relative"),
+    "cog_jacobian_soft": BalancerConfig(joints="whole_body", damping_scale=0.5),
+    "cog_jacobian_zmp": BalancerConfig(joints="whole_body", vertical="relative", zmp_correction=1.0),
+    "cog_jacobian_robust": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
+                                          zmp_correction=1.0),
 }
 
 

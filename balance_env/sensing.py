@@ -161,8 +161,15 @@ class ZMPOffsetObserver:
         self.offset = np.zeros(2)
 
     def update(self, d: np.ndarray, dt: float) -> np.ndarray:
+        """``ô += Δt/τ (d − ô)``: ``d`` is a direct reading of the offset."""
         a = dt / self.tau
         self.offset = self.offset + a * (np.asarray(d[:2], dtype=float) - self.offset)
+        return self.offset
+
+    def correct(self, innovation: np.ndarray, dt: float) -> np.ndarray:
+        """``ô += Δt/τ ν``: ``ν`` is the residual ``d − ô`` measured directly (the
+        measured ZMP minus the ZMP expected from the corrected COG)."""
+        self.offset = self.offset + (dt / self.tau) * np.asarray(innovation[:2], dtype=float)
         return self.offset
 
 

@@ -1,0 +1,112 @@
+"""The issue-12 variants of the pure method (docs/diagnosis.md): each removes one measured
+failure of ``cog_jacobian``, which keeps failing there (so each test would fail without
+its fix), and the pure method's own configuration is unchanged."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from balance_env.balancer import Balancer, BalancerConfig
+from balance_env.controllers import CONTROLLERS, make_controller
+from balance_env.errors import BalanceEnvValueError
+from balance_env.patterns import named_pattern
+from balance_env.phase1 import PendulumGains
+from balance_env.robot import hoap1
+from balance_env.rollout import Rollout
+from balance_env.sensing import make_sensor
+from balance_env.sim import Simulation
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return hoap1()
+
+
+def _world(spec, *, trunk_mass=1.0, servo_kp=None, com_offset=(0.0, 0.0, 0.0)):
+    m = spec.make_model()
+    b = spec.trunk_body_id
+    m.body_mass[b] *= trunk_mass
+    m.body_inertia[b] *= trunk_mass
+    m.body_ipos[b] += com_offset
+    if servo_kp is not None:
+        ratio = servo_kp / m.actuator_gainprm[:, 0]
+        m.actuator_gainprm[:, 0] = servo_kp
+        m.actuator_biasprm[:, 1] = -servo_kp
+        m.actuator_biasprm[:, 2] *= ratio
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    return m
+
+
+def _stand(spec, model, name, seconds, sensing=None):
+    """Run standing; returns (fell, true COG error to the pattern (n, 2) m, ZMP x error (n,) m)
+    sampled every 10 ms after the first second."""
+    pat = named_pattern(spec, "stand")
+    ro = Rollout(Simulation(spec, model), make_controller(name, spec), pat, sense=make_sensor(spec, sensing))
+    com, zmp = [], []
+
+    def on_check(r, st):
+        if r.sim.tick >= 1000:
+            true = r.sim.measure()
+            com.append((true.com - pat.com[0])[:2])
+            zmp.append(true.zmp[0] - pat.zmp[0, 0])
+
+    ro.reset()
+    res = ro.run(seconds, on_check=on_check)
+    return res.fell, np.array(com), np.array(zmp)
+
+
+def test_pure_method_configuration_is_unchanged(spec):
+    b = Balancer(spec, CONTROLLERS["cog_jacobian"])
+    assert b.nominal_gains == PendulumGains.critically_damped(b._stand_com_height())
+    cfg = BalancerConfig()
+    assert (cfg.gain_ratio, cfg.damping_scale, cfg.vertical, cfg.zmp_correction) == (2.0, 1.0, "absolute", 0.0)
+    soft = Balancer(spec, CONTROLLERS["cog_jacobian_soft"]).nominal_gains
+    assert soft.kp == b.nominal_gains.kp
+    np.testing.assert_allclose(soft.kd, np.asarray(b.nominal_gains.kd) * (0.5, 0.5, 1.0))
+
+
+def test_lighter_trunk_pure_falls_relative_height_stands(spec):
+    """Trunk ×0.8: the true COG sits 9.2 mm below the model's; the pure method drives it
+    up to the pattern's height and falls (at 1.87 s); with the height fed back relative to
+    the reset offset the robot stands with the COG over the pattern's."""
+    model = _world(spec, trunk_mass=0.8)
+    fell, _, _ = _stand(spec, model, "cog_jacobian", 2.5)
+    assert fell
+    fell, com, _ = _stand(spec, model, "cog_jacobian_zrel", 2.5)
+    assert not fell
+    assert np.abs(com).max() < 1e-4
+
+
+def test_soft_servos_half_damping_stops_the_rocking(spec):
+    """Servos kp 500: the pure method rocks heel to toe at 3 Hz (ZMP x RMS > 30 mm); with half
+    the horizontal derivative gain the ZMP stays within a few mm of the pattern's."""
+    model = _world(spec, servo_kp=500.0)
+    fell, _, zmp = _stand(spec, model, "cog_jacobian", 3.0)
+    assert not fell and np.sqrt(np.mean(zmp ** 2)) > 0.03
+    fell, com, zmp = _stand(spec, model, "cog_jacobian_soft", 3.0)
+    assert not fell and np.sqrt(np.mean(zmp ** 2)) < 0.005
+    assert np.abs(com).max() < 1e-3
+
+
+def test_zmp_observer_recovers_what_the_estimate_cannot_see(spec):
+    """Trunk COM 20 mm forward, estimated sensing: the pure method puts the *estimated* COG on
+    the pattern, the true one stays 9 mm off; the ZMP observer (τ = 1 s) brings the true COG
+    back over the pattern's ZMP."""
+    model = _world(spec, com_offset=(0.02, 0.0, 0.0))
+    fell, com, _ = _stand(spec, model, "cog_jacobian", 3.0, "estimated")
+    assert not fell and 0.008 < abs(com[-1, 0]) < 0.010
+    fell, com, _ = _stand(spec, model, "cog_jacobian_zmp", 6.0, "estimated")
+    assert not fell and np.abs(com[-1]).max() < 5e-4
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("vertical", "up", "vertical.*'absolute' or 'relative'.*'up'"),
+    ("gain_ratio", 1.0, "gain_ratio.*> 1"),
+    ("damping_scale", 0.0, "damping_scale.*> 0"),
+    ("zmp_correction", -1.0, "zmp_correction.*>= 0"),
+])
+def test_variant_options_are_checked(spec, field, value, match):
+    with pytest.raises(BalanceEnvValueError, match=match):
+        make_controller("cog_jacobian", spec, **{field: value})
