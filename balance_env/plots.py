@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .benchmark.report import display_name
+from .benchmark.suites import level_unit
 from .fileio import atomic_file
 
 __all__ = ["plot_fall_rates", "plot_envelope", "save_figure", "short_name"]
@@ -34,14 +35,32 @@ def save_figure(fig, path: Path) -> None:
         fig.savefig(f, format=path.suffix.lstrip(".") or "png", dpi=110, bbox_inches="tight")
 
 
+def _bars(ax, summary: dict) -> None:
+    names = list(summary["controllers"])
+    rows = [summary["controllers"][c].get("pooled") or summary["controllers"][c]["levels"][0] for c in names]
+    y = np.array([r["fall_rate"] for r in rows])
+    err = [y - np.array([r["ci95"][0] for r in rows]), np.array([r["ci95"][1] for r in rows]) - y]
+    ax.bar(range(len(names)), y, yerr=err, capsize=3, color="0.6")
+    ax.set_xticks(range(len(names)), [short_name(c) for c in names], rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("fall rate (95 % Wilson interval)")
+    ax.set_ylim(0.0, 1.03)
+
+
 def plot_fall_rates(summary: dict, path: Path) -> None:
     """Fall rate (with 95 % Wilson intervals) against push level, one line per controller."""
     plt = _plt()
     suite = summary.get("suite", "")
-    unit = "push / J_cap" if suite.startswith("stand") else "push impulse (N·s)"
+    unit = {"× J_cap": "push / J_cap", "N·s": "push impulse (N·s)", "N": "sustained push force (N)",
+            "°": "final floor tilt (°)"}.get(level_unit(suite), "")
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     levels = sorted({r["level"] for e in summary["controllers"].values() for r in e.get("levels", [])
                      if r["level"] is not None})
+    if not levels:  # a suite without push levels: one bar per controller
+        _bars(ax, summary)
+        ax.set_title(f"{suite}: fall rate per controller")
+        save_figure(fig, path)
+        plt.close(fig)
+        return
     step = min(np.diff(levels)) if len(levels) > 1 else 1.0
     n = len(summary["controllers"])
     for k, (ctrl, e) in enumerate(summary["controllers"].items()):

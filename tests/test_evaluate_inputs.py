@@ -147,6 +147,24 @@ def test_resume_refuses_other_library_versions(capsys, run_copy):
     assert rc == 2 and "mujoco 3.2.0 vs" in err and "versions" in err
 
 
+@pytest.mark.parametrize("old_env", [None, {"version": 0, "ids": ["balance_env/HOAP1Stand-v0",
+                                                                    "balance_env/HOAP1Walk-v0"]}])
+def test_resume_refuses_another_environment_version(capsys, run_copy, done, old_env):
+    import balance_env
+
+    m = run_copy / "stand-levels" / "manifest.json"
+    man = json.loads(m.read_text())
+    assert man["env"] == {"version": balance_env.ENV_VERSION, "ids": [balance_env.STAND_ID, balance_env.WALK_ID]}
+    if old_env is None:  # a first-release manifest records none: version 0
+        del man["env"]
+    else:
+        man["env"] = old_env
+    m.write_text(json.dumps(man))
+    rc, _, err = _resume(capsys, run_copy)
+    assert rc == 2 and "environment version 0" in err and f"version {balance_env.ENV_VERSION}" in err
+    assert _summary(run_copy / "stand-levels") == _summary(done)  # nothing rewritten
+
+
 def test_resume_continues_the_same_run(capsys, run_copy, done):
     ep = run_copy / "stand-levels" / "episodes.jsonl"
     lines = ep.read_text().splitlines(keepends=True)

@@ -77,8 +77,8 @@ def test_soft_servo_sustained_and_slope_distributions():
         assert math.hypot(*p["impulse"][:2]) == pytest.approx(sc.level * p["duration"])
     for sc in make_suite("stand-slope", 3):
         w = WorldSample.from_dict(sc.world)
-        assert sc.level in SLOPE_LEVELS and w.tilt_max_deg == sc.level and 1.0 <= w.tilt_rate_deg_s <= 3.0
-        assert w.tilting and not sc.pushes
+        assert sc.level in SLOPE_LEVELS and w.tilt_max_deg == sc.level and 2.0 <= w.tilt_rate_deg_s <= 4.0
+        assert w.tilting and not sc.pushes and sc.level / w.tilt_rate_deg_s <= sc.duration - 2.0
 
 
 def test_a_nominal_world_runs_exactly_as_no_world():
@@ -104,3 +104,20 @@ def test_estimated_sensing_changes_what_the_controller_does():
     e = dataclasses.replace(make_suite("stand-model-error-estimated", 1, 0)[0], duration=2.0)
     assert run_episode("open_loop", o) == run_episode("open_loop", e)  # open loop ignores its sensor
     assert run_episode("cog_jacobian", o)["max_com_error"] != run_episode("cog_jacobian", e)["max_com_error"]
+
+
+def test_the_standard_comparison_defaults():
+    from balance_env.benchmark import cli
+    from balance_env.controllers import CONTROLLERS
+
+    args = cli.build_parser().parse_args(["--no-plots"])
+    suites, per_suite, _ = cli._prepare(args)
+    assert tuple(suites) == DISCRIMINATING_SUITES
+    analytic = [c for c in cli.DEFAULT_ANALYTIC if c in CONTROLLERS]
+    assert analytic[:2] == ["open_loop", "cog_jacobian"]
+    for s in suites:
+        agents = [c for c in per_suite[s] if c.startswith("ppo:")]
+        assert per_suite[s][:len(analytic)] == analytic
+        assert bool(agents) == (s in cli.AGENT_SUITES)
+        n = len(make_suite(s, cli.default_episodes(s)))
+        assert n >= 40, (s, n)  # enough scenarios for a 0.2 difference to show (see cli.DEFAULT_EPISODES)

@@ -15,17 +15,22 @@ stored with the results.  For each suite, under ``--out/<suite>/``:
   summary.md       the Markdown table that is also printed
   fall_rate.png / envelope.png
 
-With no arguments: the standard comparison (stand-levels and walk-levels, 4 episodes
-per level) of open_loop, cog_jacobian and the bundled agents that were trained on the
-suite's pattern.  ``--resume`` continues a folder of the same scenario list, code and
-library versions (a torn last line is discarded; any other bad line is an error).
-Ctrl-C (SIGINT, also when started in the background) stops the run; the episodes
-written so far are kept.
+With no arguments (``make evaluate``): the standard comparison, every discriminating
+suite (``balance_env.benchmark.suites``: model error with and without pushes, standing
+and walking, oracle and estimated sensing; soft servos; sustained pushes; a tilting
+floor), 40 scenarios each, of open_loop, cog_jacobian, cog_jacobian_guarded and
+cog_jacobian_robust, with the bundled agents in the two push suites; every controller
+is compared paired with the reference (``--reference``, default cog_jacobian): Δ fall
+rate with a bootstrap interval and McNemar's exact p.  ``--resume`` continues a folder
+of the same scenario list, code, library versions and environment version (a torn
+last line is discarded; any other bad line is an error).  Ctrl-C (SIGINT, also when
+started in the background) stops the run; the episodes written so far are kept.
 
 Examples:
   python evaluate.py
   python evaluate.py --suite envelope --controllers open_loop,cog_jacobian --workers 2
   python evaluate.py --suite stand-levels --episodes 20 --resume
+  python evaluate.py --suite walk-model-error,walk-model-error-estimated --episodes 200 --reference open_loop
   python evaluate.py --controllers cog_jacobian,ppo:stand_residual_ppo
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
       --agent-env-kwargs '{"pattern": "stand"}'
@@ -44,6 +49,7 @@ import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+from ..controllers import CONTROLLERS
 from ..env import ACTION_MODES
 from ..errors import BalanceEnvError, BalanceEnvValueError
 from ..fileio import atomic_write
@@ -52,11 +58,43 @@ from .report import report
 from .runner import agent_fingerprint, bundled_controllers, check_controller, envelope_search, is_agent, run_episode
 from .stats import DEFAULT_REFERENCE, summarize
 from .store import ResultsFolder, make_manifest
-from .suites import SUITES, Scenario, make_suite, scenario_hash
+from .suites import DISCRIMINATING_SUITES, SUITES, Scenario, make_suite, scenario_hash
 
-__all__ = ["DEFAULT_SUITES", "main", "build_parser", "run_suites"]
+__all__ = [
+    "DEFAULT_SUITES", "DEFAULT_ANALYTIC", "AGENT_SUITES", "DEFAULT_EPISODES", "default_episodes",
+    "default_controllers", "main", "build_parser", "run_suites",
+]
 
-DEFAULT_SUITES = "stand-levels,walk-levels"
+DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
+#: The analytic controllers of the standard comparison (agents are added where they fit).
+DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_guarded", "cog_jacobian_robust")
+#: Suites where the bundled agents run by default (push recovery, what they were trained for):
+#: an agent episode costs 5–10 analytic ones, so the others are left to ``--controllers``.
+AGENT_SUITES = ("stand-model-push", "walk-model-push")
+#: Episodes of the standard comparison: per level in a level suite, in all otherwise (40 scenarios a suite:
+#: a fall-rate difference of 0.2 whose discordant scenarios go one way is significant, McNemar p < 0.05,
+#: with probability 0.84 and p < 0.01 with probability 0.56; 0.3 with 0.99 / 0.94).
+DEFAULT_EPISODES = {"stand-model-push": 10, "walk-model-push": 10, "stand-soft-servo": 10, "stand-sustained": 8,
+                    "stand-slope": 10}
+DEFAULT_EPISODES_OTHER = 40  # the discriminating suites without levels
+DEFAULT_EPISODES_FIRST_RELEASE = 4  # stand-levels, walk-levels, ...
+
+
+def default_episodes(suite: str) -> int:
+    """The episodes a suite runs without ``--episodes``."""
+    if suite in DEFAULT_EPISODES:
+        return DEFAULT_EPISODES[suite]
+    return DEFAULT_EPISODES_OTHER if suite in DISCRIMINATING_SUITES else DEFAULT_EPISODES_FIRST_RELEASE
+
+
+def default_controllers(suite: str) -> list[str]:
+    """The controllers a suite runs without ``--controllers``: :data:`DEFAULT_ANALYTIC`
+    (those that exist), plus the bundled agents trained on its pattern in
+    :data:`AGENT_SUITES` and in the first-release suites."""
+    out = [c for c in DEFAULT_ANALYTIC if c in CONTROLLERS]
+    if suite in AGENT_SUITES or suite not in DISCRIMINATING_SUITES:
+        out += bundled_controllers(suite)
+    return out
 
 
 def _task(args):
@@ -168,24 +206,28 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
     return summary
 
 
-def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int, seed: int, out: Path,
+def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int | dict[str, int], seed: int,
+               out: Path,
                workers: int = 1, resume: bool = False, backend: str = "process", plots: bool = False,
                progress: bool = False, agent_options: dict | None = None,
                reference: str | None = DEFAULT_REFERENCE) -> dict[str, dict]:
     """Run every suite with its controllers; every folder is checked before anything runs.
 
-    ``controllers`` maps each suite to its controller list; every other controller is
-    compared paired with ``reference`` where it runs too.  Returns the summaries."""
+    ``controllers`` maps each suite to its controller list, ``episodes`` is one count
+    or one per suite; every other controller is compared paired with ``reference``
+    where it runs too.  Returns the summaries."""
     agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
+    suites = list(suites)
+    n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
     folders = []
     for s in suites:
-        scenarios = make_suite(s, episodes, seed)
+        scenarios = make_suite(s, n_of[s], seed)
         agents = {c: agent_fingerprint(c) for c in controllers[s] if is_agent(c)}
-        manifest = make_manifest(s, seed, episodes, scenarios, scenario_hash(scenarios), agent_options, agents)
+        manifest = make_manifest(s, seed, n_of[s], scenarios, scenario_hash(scenarios), agent_options, agents)
         folder = ResultsFolder(Path(out) / s, manifest, scenarios)
         folder.open(resume)
         folders.append((s, folder))
-    return {s: _run_one(folder, s, controllers[s], seed, episodes, workers, backend, plots, progress, agent_options,
+    return {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress, agent_options,
                         reference)
             for s, folder in folders}
 
@@ -197,8 +239,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--controllers", default=None,
                     help="comma-separated: open_loop, cog_jacobian, legs_only, ankles_only, cog_jacobian_clamped, "
                          "cog_jacobian_world, cog_jacobian_guarded, joint_residual, ppo:PATH, sac:PATH, ppo:NAME "
-                         "(a bundled agent) (default: open_loop, cog_jacobian and the bundled agents)")
-    ap.add_argument("--episodes", type=int, default=4, help="episodes per level (level suites) or in all (default 4)")
+                         "(a bundled agent), and every name of balance_env.controllers.CONTROLLERS (default: "
+                         f"{', '.join(DEFAULT_ANALYTIC)}; the bundled agents of the suite's pattern in "
+                         f"{', '.join(AGENT_SUITES)} and the first-release suites)")
+    ap.add_argument("--episodes", type=int, default=None,
+                    help="episodes per level (level suites) or in all (default: 10 per level / 40 in all for the "
+                         "discriminating suites, 8 per level for stand-sustained, 4 for the first-release suites)")
     ap.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="NAME",
                     help=f"the controller the others are compared with, paired on the same scenarios (fall-rate "
                          f"difference, bootstrap interval, McNemar p) (default {DEFAULT_REFERENCE})")
@@ -223,13 +269,13 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
     for s in suites:
         if s not in SUITES:
             raise BalanceEnvValueError(f"unknown suite {s!r}; suites are: {', '.join(SUITES)}")
-    if args.episodes < 1:
+    if args.episodes is not None and args.episodes < 1:
         raise BalanceEnvValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.workers < 1:
         raise BalanceEnvValueError(f"--workers must be >= 1, got {args.workers}")
     agent_options = _agent_options(args.agent_action_mode, args.agent_env_kwargs)
     if args.controllers is None:
-        per_suite = {s: ["open_loop", "cog_jacobian", *bundled_controllers(s)] for s in suites}
+        per_suite = {s: default_controllers(s) for s in suites}
     else:
         given = _split(args.controllers, "controllers")
         per_suite = {s: given for s in suites}
@@ -257,7 +303,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         suites, per_suite, agent_options = _prepare(args)
-        run_suites(suites, per_suite, args.episodes, args.seed, args.out, args.workers, args.resume,
+        episodes = args.episodes if args.episodes is not None else {s: default_episodes(s) for s in suites}
+        run_suites(suites, per_suite, episodes, args.seed, args.out, args.workers, args.resume,
                    args.backend, not args.no_plots, not args.quiet, agent_options, args.reference)
     except BalanceEnvError as exc:
         print(f"{ap.prog}: error: {exc}", file=sys.stderr)

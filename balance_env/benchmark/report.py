@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .suites import level_unit
+
 __all__ = ["display_name", "markdown_table", "legend", "report"]
 
 
@@ -96,7 +98,7 @@ def markdown_table(summary: dict, suite: str) -> str:
 
 
 def _unit(suite: str) -> str:
-    return "× J_cap" if suite.startswith("stand") else "N·s"
+    return level_unit(suite)
 
 
 def legend(suite: str, folder: Path | str | None = None, plots: bool = True) -> str:
@@ -105,8 +107,9 @@ def legend(suite: str, folder: Path | str | None = None, plots: bool = True) -> 
         text = ("Cells: the largest single push survived (N·s), by bisection to 0.05 N·s, over 16 push "
                 "directions: their minimum and mean.")
     else:
-        unit = ("multiples of J_cap, the capture impulse of the push's direction" if suite.startswith("stand")
-                else "push impulse in N·s")
+        unit = {"× J_cap": "multiples of J_cap, the capture impulse of the push's direction",
+                "N·s": "push impulse in N·s", "N": "force of a push lasting 0.2–1 s, in N",
+                "°": "final floor tilt in degrees"}.get(level_unit(suite), "no levels")
         text = (f"Cells: fall rate [95 % Wilson interval] (n = episodes), over all episodes and per push level "
                 f"({unit}). Δ: the paired fall-rate difference with the reference controller on the same "
                 "scenarios (positive: falls more often), with its paired bootstrap 95 % interval (10,000 "

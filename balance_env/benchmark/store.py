@@ -2,8 +2,11 @@
 
 The manifest names the suite, seed, scenario list and its SHA-256, the hash of the code
 that decides results (:func:`code_hash`), the versions of the libraries that do
-(:func:`library_versions`) and the agent options of the run; ``--resume`` continues a
-folder only when all of them agree.  Every line of ``episodes.jsonl`` is checked
+(:func:`library_versions`), the environment's dynamics version and ids
+(:func:`env_version`: ``balance_env.ENV_VERSION``, the ``-vN`` of the registered ids,
+bumped when what they simulate changes) and the agent options of the run; ``--resume``
+continues a folder only when all of them agree (a manifest without an environment
+version is of the first release, version 0).  Every line of ``episodes.jsonl`` is checked
 (:func:`read_records`): it must be one JSON record of this scenario list, of a scenario
 index in it and matching it, and no (controller, index) pair may appear twice; anything
 else is an error naming the file and the line.  Only a torn *last* line (no final
@@ -21,12 +24,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from .. import STAND_ID, WALK_ID
+from ..env import ENV_VERSION
 from ..errors import BalanceEnvFileError, BalanceEnvValueError
 from ..fileio import atomic_write
 from .suites import Scenario
 
 __all__ = [
-    "PRESENTATION_ONLY", "VERSIONED", "code_hash", "library_versions", "make_manifest", "ResultsFolder",
+    "PRESENTATION_ONLY", "VERSIONED", "code_hash", "library_versions", "env_version", "make_manifest", "ResultsFolder",
     "read_records",
 ]
 
@@ -64,12 +69,17 @@ def library_versions() -> dict[str, str | None]:
     return out
 
 
+def env_version() -> dict:
+    """The environment's dynamics version and its registered ids, as the manifest records them."""
+    return {"version": ENV_VERSION, "ids": [STAND_ID, WALK_ID]}
+
+
 def make_manifest(suite: str, seed: int, episodes: int, scenarios: Sequence[Scenario], scenario_list_hash: str,
                   agent_options: dict | None = None, agents: dict[str, str] | None = None) -> dict:
     """The manifest of a run (what must agree for ``--resume`` to continue it);
     ``agents``: controller -> :func:`~balance_env.benchmark.runner.agent_fingerprint`."""
     return {"suite": suite, "seed": seed, "episodes": episodes, "scenario_hash": scenario_list_hash,
-            "code": code_hash(), "versions": library_versions(),
+            "code": code_hash(), "versions": library_versions(), "env": env_version(),
             "agent_options": dict(agent_options or {"action_mode": None, "env_kwargs": None}),
             "agents": dict(agents or {}), "scenarios": [s.as_dict() for s in scenarios]}
 
@@ -186,6 +196,12 @@ class ResultsFolder:
                 raise BalanceEnvValueError(
                     f"{d} holds another scenario list (hash {str(old['scenario_hash'])[:12]}, this run "
                     f"{new['scenario_hash'][:12]}: suite/seed/episodes differ); refusing to compare: use another --out")
+            old_env = old.get("env") or {"version": 0, "ids": None}
+            if old_env != new["env"]:
+                raise BalanceEnvValueError(
+                    f"{d} holds results of environment version {old_env.get('version')} (ids {old_env.get('ids')}); "
+                    f"this is version {new['env']['version']} ({', '.join(new['env']['ids'])}): the dynamics differ, "
+                    "refusing to mix them: use another --out")
             if old["code"] != new["code"]:
                 raise BalanceEnvValueError(f"{d} was produced by other code ({old['code']} vs {new['code']}); its "
                                            "results would be stale: use another --out")

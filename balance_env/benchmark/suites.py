@@ -52,9 +52,9 @@ real robot has it).
 * ``stand-sustained``: the nominal robot standing 6 s, one push lasting U[0.2, 1.0] s
   from t ∈ U[1, 2] s, direction uniform, of constant force :data:`SUSTAINED_LEVELS` N
   (the level; the impulse is force × duration).
-* ``stand-slope``: standing 10 s on a floor that tilts from flat from t = 0 at
-  U[1, 3] °/s towards a uniform direction, up to the level :data:`SLOPE_LEVELS` (°),
-  then stays; no pushes.
+* ``stand-slope``: standing 8 s on a floor that tilts from flat from t = 0 at
+  U[2, 4] °/s towards a uniform direction, up to the level :data:`SLOPE_LEVELS` (°,
+  reached by 6 s at the latest), then stays; no pushes.
 """
 
 from __future__ import annotations
@@ -250,8 +250,8 @@ def _discriminating(name: str, episodes: int, spec: RobotSpec, rng: np.random.Ge
     else:  # stand-slope
         for level in SLOPE_LEVELS:
             for _ in range(episodes):
-                rate, d = float(rng.uniform(1.0, 3.0)), float(rng.uniform(0.0, 360.0))
-                add("stand", 10.0, (), level, _world(spec, {"tilt_rate_deg_s": rate, "tilt_max_deg": level,
+                rate, d = float(rng.uniform(2.0, 4.0)), float(rng.uniform(0.0, 360.0))
+                add("stand", 8.0, (), level, _world(spec, {"tilt_rate_deg_s": rate, "tilt_max_deg": level,
                                                             "tilt_direction_deg": d}, rng))
     return out
 
