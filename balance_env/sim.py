@@ -69,6 +69,7 @@ class Simulation(BoundViews):
         self.data = mujoco.MjData(self.model)
         w = self.world
         self._slew = None if w.joint_speed_limit is None else w.joint_speed_limit * float(model.opt.timestep)
+        self._tilting = w.tilting
         self._target = np.zeros(spec.n_joints)
         self._g = float(np.linalg.norm(spec.template.opt.gravity))
         self._ctrl_ids = self.spec.actuator_ids
@@ -99,7 +100,7 @@ class Simulation(BoundViews):
         self.tick = 0
         self._pushes.clear()
         self._push_ticks.clear()
-        if self.world.tilting:
+        if self._tilting:
             self.model.opt.gravity[:] = floor_gravity(self.world, 0.0, self._g)
         mujoco.mj_forward(self.model, self.data)
         mujoco.mj_step1(self.model, self.data)
@@ -161,7 +162,7 @@ class Simulation(BoundViews):
             self._apply_pushes()
         mujoco.mj_step2(model, data)
         self.tick += 1
-        if self.world.tilting:
+        if self._tilting:
             model.opt.gravity[:] = floor_gravity(self.world, self.tick * self.dt, self._g)
         mujoco.mj_step1(model, data)
         if _unstable(self._warnings, self._qvel):

@@ -92,6 +92,9 @@ def _dist(value: Any, name: str, *, lo: float | None = None, lo_open: bool = Fal
     if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
         v = real(value, f"world.{name}", lo=lo, lo_open=lo_open, hi=hi, unit=unit)
         return v, v
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise BalanceEnvTypeError(f"world.{name} must be a number or a range (low, high) of 2 finite numbers"
+                                  f"{' ' + unit if unit else ''}, got {value!r} ({type(value).__name__})")
     a, b = real_range(value, f"world.{name}", unit=unit)
     for v in (a, b):
         real(v, f"world.{name}", lo=lo, lo_open=lo_open, hi=hi, unit=unit)
