@@ -263,3 +263,24 @@ def test_a_tilting_floor_tilts_at_its_rate_up_to_its_maximum(spec):
     assert np.linalg.norm(sim.model.opt.gravity) == pytest.approx(9.81, rel=1e-12)
     sim.reset()
     assert sim.model.opt.gravity[0] == 0.0  # the episode starts level again
+
+
+def test_the_servo_torque_is_kp_error_minus_kv_speed(spec):
+    """Absolute gains act as a PD servo: τ = kp (target − q) − kv q̇ (within the torque limit)."""
+    sim = Simulation(spec, world=WorldConfig(kp=500.0, kv=3.0).draw(spec))
+    goal = spec.stand_joint_angles + 0.002
+    for _ in range(20):
+        sim.step(goal)
+    meas = sim.measure()  # the state the next step's actuation sees
+    sim.step(goal)
+    expect = np.clip(500.0 * (goal - meas.theta) - 3.0 * meas.dtheta, -9.0, 9.0)
+    np.testing.assert_allclose(sim.data.actuator_force[spec.actuator_ids], expect, rtol=0, atol=1e-9)
+
+
+def test_a_statue_on_a_tilting_floor_follows_the_tilt(spec):
+    sample = WorldSample(tilt_rate_deg_s=1.0, tilt_max_deg=2.0, tilt_direction_deg=90.0)
+    sim = _statue_on_floor(spec, sample, 3.5)  # tilted to 2° at 2 s, then held
+    meas = sim.measure()
+    h = meas.com[2] - meas.zmp[2]
+    assert meas.zmp[1] - meas.com[1] == pytest.approx(h * math.tan(math.radians(2.0)), abs=3e-4)
+    assert abs(meas.zmp[0] - meas.com[0]) < 3e-4
