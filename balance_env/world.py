@@ -201,6 +201,13 @@ class WorldConfig:
             return cls(**value)
         raise BalanceEnvTypeError(f"world must be None, a WorldConfig or a dict, got {type(value).__name__}")
 
+    def as_dict(self) -> dict:
+        """The fields as plain JSON types (ranges as ``[low, high]``; ``coerce`` reads it back)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d = {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        d["sensing"] = None if self.sensing is None else self.sensing.as_dict()
+        return d
+
     @property
     def noisy(self) -> bool:
         """Does the first-release sensor noise draw anything?"""

@@ -105,6 +105,12 @@ def test_draw_is_seeded_and_round_trips_through_json(spec):
     np.testing.assert_array_equal(s1.data.qpos, s2.data.qpos)
 
 
+def test_config_round_trips_through_json():
+    cfg = WorldConfig.coerce({**FULL, "sensing": {"mode": "estimated", "delay_ticks": 2}})
+    back = WorldConfig.coerce(json.loads(json.dumps(cfg.as_dict())))
+    assert back == cfg and back.sensing.delay_ticks == 2 and back.kp_scale == (0.3, 1.0)
+
+
 def test_fixed_values_draw_nothing_and_legacy_draw_order_is_kept(spec):
     rng = np.random.default_rng(1)
     WorldConfig.coerce({"kp_scale": 0.5, "slope_deg": 2.0, "torque_limit": 5.0}).draw(spec, rng)
