@@ -246,6 +246,10 @@ class WorldConfig:
             offsets = np.zeros((nbody, 3)) if offsets is None else offsets
             offsets[1:] += rng.uniform(-self.link_com_offset, self.link_com_offset, (nbody - 1, 3))
         kp_nominal, kv_nominal = _servo_nominal(spec)
+        for given, nominal, label in ((self.kp, kp_nominal, "kp"), (self.kv, kv_nominal, "kv")):
+            if given is not None and not (math.isfinite(nominal) and nominal > 0):
+                raise BalanceEnvValueError(f"world.{label} (absolute) needs a robot whose servos share one positive "
+                                           f"nominal {label}; robot {spec.name!r} has not: give {label}_scale instead")
         if self.kp is not None:
             kp_scale = _draw(self.kp, rng) / kp_nominal
         else:
@@ -448,6 +452,15 @@ def build_model(spec: RobotSpec, sample: WorldSample | dict | None = None) -> mu
     if sample.com_offsets is not None:
         model.body_ipos[:] += np.asarray(sample.com_offsets)
     ids = spec.actuator_ids
+    if sample.kp_scale != 1.0 or sample.kv_scale != 1.0:
+        m = spec.template
+        servo = (m.actuator_gaintype[ids] == mujoco.mjtGain.mjGAIN_FIXED) & \
+            (m.actuator_biastype[ids] == mujoco.mjtBias.mjBIAS_AFFINE) & \
+            (m.actuator_biasprm[ids, 1] == -m.actuator_gainprm[ids, 0])
+        if not servo.all():
+            raise BalanceEnvValueError(f"world.kp_scale / kv_scale need position servos (MJCF <position>); robot "
+                                       f"{spec.name!r} has other actuators on joints "
+                                       f"{[spec.joint_names[k] for k in np.flatnonzero(~servo)]}")
     if sample.kp_scale != 1.0:
         model.actuator_gainprm[ids, 0] *= sample.kp_scale
         model.actuator_biasprm[ids, 1] *= sample.kp_scale

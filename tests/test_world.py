@@ -1,6 +1,8 @@
 """The world (issue 12 §1, §2): a perturbed robot is a consistent robot, and every world
 option is validated, seeded, reproducible and has its physical effect."""
 
+import copy
+import dataclasses
 import json
 import math
 
@@ -290,3 +292,14 @@ def test_a_statue_on_a_tilting_floor_follows_the_tilt(spec):
     h = meas.com[2] - meas.zmp[2]
     assert meas.zmp[1] - meas.com[1] == pytest.approx(h * math.tan(math.radians(2.0)), abs=3e-4)
     assert abs(meas.zmp[0] - meas.com[0]) < 3e-4
+
+
+def test_servo_options_need_position_servos(spec):
+    template = copy.deepcopy(spec.template)
+    template.actuator_biastype[spec.actuator_ids[3]] = 0  # a motor, not a position servo
+    template.actuator_gainprm[spec.actuator_ids[5], 0] = 1000.0
+    other = dataclasses.replace(spec, template=template)
+    with pytest.raises(BalanceEnvError, match=r"need position servos .* \['r_knee'"):
+        build_model(other, WorldSample(kp_scale=0.5))
+    with pytest.raises(BalanceEnvError, match=r"world.kp \(absolute\) needs a robot whose servos share one"):
+        WorldConfig(kp=500.0).draw(other)
