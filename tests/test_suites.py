@@ -113,11 +113,11 @@ def test_the_standard_comparison_defaults():
     args = cli.build_parser().parse_args(["--no-plots"])
     suites, per_suite, _ = cli._prepare(args)
     assert tuple(suites) == DISCRIMINATING_SUITES
-    analytic = [c for c in cli.DEFAULT_ANALYTIC if c in CONTROLLERS]
-    assert analytic[:2] == ["open_loop", "cog_jacobian"]
+    analytic = list(cli.DEFAULT_ANALYTIC)
+    assert analytic[:2] == ["open_loop", "cog_jacobian"] and all(c in CONTROLLERS for c in analytic)
     for s in suites:
         agents = [c for c in per_suite[s] if c.startswith("ppo:")]
         assert per_suite[s][:len(analytic)] == analytic
-        assert bool(agents) == (s in cli.AGENT_SUITES)
+        assert len(agents) == (s in cli.AGENT_SUITES)
         n = len(make_suite(s, cli.default_episodes(s)))
         assert n >= 40, (s, n)  # enough scenarios for a 0.2 difference to show (see cli.DEFAULT_EPISODES)

@@ -14,12 +14,15 @@ stored with the results.  For each suite, under ``--out/<suite>/``:
                    critical level (fall rate crossing 50 %), written atomically
   summary.md       the Markdown table that is also printed
   fall_rate.png / envelope.png
+and, for more than one suite, ``--out/comparison.md``: suites × controllers, each cell
+the fall rate, the paired Δ against the reference and McNemar's p (also printed).
 
 With no arguments (``make evaluate``): the standard comparison, every discriminating
 suite (``balance_env.benchmark.suites``: model error with and without pushes, standing
 and walking, oracle and estimated sensing; soft servos; sustained pushes; a tilting
-floor), 40 scenarios each, of open_loop, cog_jacobian, cog_jacobian_guarded and
-cog_jacobian_robust, with the bundled agents in the two push suites; every controller
+floor), 40 scenarios each, of open_loop, cog_jacobian and cog_jacobian_robust, with a
+bundled agent in the two push suites (ppo:stand_residual_ppo, ppo:walk_residual_ppo_600k)
+(about 10 minutes on 2 cores); every controller
 is compared paired with the reference (``--reference``, default cog_jacobian): Δ fall
 rate with a bootstrap interval and McNemar's exact p.  ``--resume`` continues a folder
 of the same scenario list, code, library versions and environment version (a torn
@@ -49,28 +52,29 @@ import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from ..controllers import CONTROLLERS
 from ..env import ACTION_MODES
 from ..errors import BalanceEnvError, BalanceEnvValueError
 from ..fileio import atomic_write
 from ..plots import plot_envelope, plot_fall_rates
-from .report import report
+from .report import comparison_table, report
 from .runner import agent_fingerprint, bundled_controllers, check_controller, envelope_search, is_agent, run_episode
 from .stats import DEFAULT_REFERENCE, summarize
 from .store import ResultsFolder, make_manifest
 from .suites import DISCRIMINATING_SUITES, SUITES, Scenario, make_suite, scenario_hash
 
 __all__ = [
-    "DEFAULT_SUITES", "DEFAULT_ANALYTIC", "AGENT_SUITES", "DEFAULT_EPISODES", "default_episodes",
+    "DEFAULT_SUITES", "DEFAULT_ANALYTIC", "AGENT_SUITES", "DEFAULT_AGENTS", "DEFAULT_EPISODES", "default_episodes",
     "default_controllers", "main", "build_parser", "run_suites",
 ]
 
 DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
-#: The analytic controllers of the standard comparison (agents are added where they fit).
-DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_guarded", "cog_jacobian_robust")
-#: Suites where the bundled agents run by default (push recovery, what they were trained for):
-#: an agent episode costs 5–10 analytic ones, so the others are left to ``--controllers``.
+#: The analytic controllers of the standard comparison: open loop, the pure method and the best
+#: variant (``cog_jacobian_robust``: every fix of docs/diagnosis.md); the other variants by ``--controllers``.
+DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust")
+#: Suites where a bundled agent runs by default (push recovery, what they were trained for), and which:
+#: an agent episode costs 5–10 analytic ones, so the rest are left to ``--controllers``.
 AGENT_SUITES = ("stand-model-push", "walk-model-push")
+DEFAULT_AGENTS = {"stand": "ppo:stand_residual_ppo", "walk": "ppo:walk_residual_ppo_600k"}
 #: Episodes of the standard comparison: per level in a level suite, in all otherwise (40 scenarios a suite:
 #: a fall-rate difference of 0.2 whose discordant scenarios go one way is significant, McNemar p < 0.05,
 #: with probability 0.84 and p < 0.01 with probability 0.56; 0.3 with 0.99 / 0.94).
@@ -88,12 +92,15 @@ def default_episodes(suite: str) -> int:
 
 
 def default_controllers(suite: str) -> list[str]:
-    """The controllers a suite runs without ``--controllers``: :data:`DEFAULT_ANALYTIC`
-    (those that exist), plus the bundled agents trained on its pattern in
-    :data:`AGENT_SUITES` and in the first-release suites."""
-    out = [c for c in DEFAULT_ANALYTIC if c in CONTROLLERS]
-    if suite in AGENT_SUITES or suite not in DISCRIMINATING_SUITES:
-        out += bundled_controllers(suite)
+    """The controllers a suite runs without ``--controllers``: :data:`DEFAULT_ANALYTIC`,
+    plus the pattern's agent of :data:`DEFAULT_AGENTS` in :data:`AGENT_SUITES` (if
+    bundled), and every bundled agent of the pattern in the first-release suites."""
+    out = list(DEFAULT_ANALYTIC)
+    if suite not in DISCRIMINATING_SUITES:
+        return out[:2] + bundled_controllers(suite)
+    if suite in AGENT_SUITES:
+        agent = DEFAULT_AGENTS["stand" if suite.startswith("stand") else "walk"]
+        out += [agent] if agent in bundled_controllers(suite) else []
     return out
 
 
@@ -227,9 +234,14 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
         folder = ResultsFolder(Path(out) / s, manifest, scenarios)
         folder.open(resume)
         folders.append((s, folder))
-    return {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress, agent_options,
-                        reference)
-            for s, folder in folders}
+    summaries = {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress,
+                             agent_options, reference)
+                 for s, folder in folders}
+    if len(summaries) > 1:
+        text = comparison_table(summaries)
+        atomic_write(Path(out) / "comparison.md", text)
+        print(f"\n### comparison of {', '.join(summaries)}\n\n{text}", flush=True)
+    return summaries
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -240,8 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="comma-separated: open_loop, cog_jacobian, legs_only, ankles_only, cog_jacobian_clamped, "
                          "cog_jacobian_world, cog_jacobian_guarded, joint_residual, ppo:PATH, sac:PATH, ppo:NAME "
                          "(a bundled agent), and every name of balance_env.controllers.CONTROLLERS (default: "
-                         f"{', '.join(DEFAULT_ANALYTIC)}; the bundled agents of the suite's pattern in "
-                         f"{', '.join(AGENT_SUITES)} and the first-release suites)")
+                         f"{', '.join(DEFAULT_ANALYTIC)}; {', '.join(DEFAULT_AGENTS.values())} in "
+                         f"{', '.join(AGENT_SUITES)}; open_loop, cog_jacobian and every bundled agent of the "
+                         "pattern in the first-release suites)")
     ap.add_argument("--episodes", type=int, default=None,
                     help="episodes per level (level suites) or in all (default: 10 per level / 40 in all for the "
                          "discriminating suites, 8 per level for stand-sustained, 4 for the first-release suites)")

@@ -1,7 +1,8 @@
 """The printed / Markdown form of a benchmark summary.
 
 :func:`markdown_table` is the table alone (``summary.md`` and the README hold it);
-:func:`legend` says how to read it.  Agents are shown by name (``ppo:NAME``, the run
+:func:`legend` says how to read it; :func:`comparison_table` is the suites ×
+controllers table of a whole run (the README's standard comparison).  Agents are shown by name (``ppo:NAME``, the run
 folder's name), not by path: :func:`display_name`.
 """
 
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from .suites import level_unit
 
-__all__ = ["display_name", "markdown_table", "legend", "report"]
+__all__ = ["display_name", "markdown_table", "legend", "report", "comparison_table"]
 
 
 def display_name(controller: str) -> str:
@@ -127,3 +128,40 @@ def report(summary: dict, suite: str, seed: int, scenario_list_hash: str, folder
     """The heading, legend and table of one suite, as printed and written to ``summary.md``."""
     return (f"### {suite} (seed {seed}, scenario hash {scenario_list_hash[:12]})\n\n"
             f"{legend(suite, folder, plots)}\n\n{markdown_table(summary, suite)}\n")
+
+
+def _sensing(summary: dict) -> str:
+    return "estimated" if summary.get("suite", "").endswith("-estimated") else "oracle"
+
+
+def comparison_table(summaries: dict[str, dict]) -> str:
+    """Suites × controllers: per cell the fall rate over the suite's scenarios and, for
+    every controller but the reference, the paired Δ with its bootstrap 95 % interval
+    and McNemar's p (**bold**: p < 0.01).  Envelope summaries are left out."""
+    summaries = {s: v for s, v in summaries.items() if s != "envelope"}
+    ctrls = list(dict.fromkeys(c for v in summaries.values() for c in v["controllers"]))
+    names = _names(ctrls)
+    refs = sorted({v.get("reference") for v in summaries.values() if v.get("reference")})
+    head = ["suite", "sensing", *[names[c] for c in ctrls]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for suite, v in summaries.items():
+        cells = [suite, _sensing(v)]
+        for c in ctrls:
+            e = v["controllers"].get(c)
+            if e is None:
+                cells.append("–")
+                continue
+            pooled = e.get("pooled") or e["levels"][0]
+            cell = f"{pooled['fall_rate']:.2f} (n={pooled['episodes']})"
+            q = (e.get("paired") or {}).get("pooled")
+            if q is not None:
+                text = f"Δ {_delta(q)}, p {_p(q['p'])}"
+                cell += f"; **{text}**" if q["p"] < 0.01 else f"; {text}"
+            elif c == v.get("reference"):
+                cell += " (ref.)"
+            cells.append(cell)
+        lines.append("| " + " | ".join(cells) + " |")
+    ref = ", ".join(refs) if refs else "none"
+    return (f"Fall rate (n = scenarios) of every controller on every suite; Δ: the paired fall-rate difference "
+            f"with the reference ({ref}) on the same scenarios, bootstrap 95 % interval; p: McNemar's exact test "
+            f"(bold: p < 0.01).\n\n" + "\n".join(lines) + "\n")
