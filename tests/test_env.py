@@ -1,5 +1,6 @@
 """Issue 5: the Gymnasium environment."""
 
+import json
 import warnings
 
 import gymnasium as gym
@@ -375,8 +376,6 @@ def _qpos_run(env, n, **reset):
 
 
 def test_a_world_sample_in_the_reset_options_reproduces_the_drawn_world():
-    import json
-
     drawn, info = _qpos_run(BalanceEnv(pushes=None, world=WORLD), 40, seed=3)
     sample = json.loads(json.dumps(info["world"]))
     assert sample["contact"] == "elliptic" and sample["sensing"]["mode"] == "estimated"
