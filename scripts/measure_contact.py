@@ -6,7 +6,8 @@ that does not fall, each sole's horizontal displacement (mm) and yaw (deg) betwe
 and the end, split by whether a sole lifted (its sensors read zero for a tick after the
 push: a tip, after which the sole lands where it lands) or not (a no-tip push: any
 displacement is creep).
-Walking: the 10-step walk with a push at t = 2.0 s; the slip of each sole while the
+Walking: the 10-step walk, unpushed and with a push at t = 2.0 s (0.4 N·s forward and
+left, 0.9 N·s in the four directions); the falls, and for the walks that do not fall the slip of each sole while the
 pattern has it on the floor (largest displacement from where it stood at the start of
 that support phase, mm) and the trunk's final yaw against the pattern's (deg).
 Slope: a statue (servo targets held at the standing posture) on a 5° and a 10° floor; its
@@ -39,7 +40,7 @@ from balance_env.world import CONTACT_MODES, WorldSample, build_model
 
 STAND_SIZES = (1.0, 2.0, 2.4)            # N·s, 50 ms pushes (forward no-tip limit of the nominal robot: 2.44)
 STAND_DIRS = (0.0, 90.0, 180.0, 270.0)  # deg from +x (forward, left, backward, right)
-WALK_PUSHES = (None, (0.4, 0.0), (0.4, 90.0))  # (N·s, deg) at t = 2 s
+WALK_PUSHES = (None, (0.4, 0.0), (0.4, 90.0)) + tuple((0.9, d) for d in STAND_DIRS)  # (N·s, deg) at t = 2 s
 
 
 def _yaw(rot: np.ndarray) -> float:
@@ -166,8 +167,9 @@ def main(argv=None) -> int:
         t_slip = max((e["slip_mm"] for e in tipped), default=math.nan)
         t_yaw = max((e["yaw_deg"] for e in tipped), default=math.nan)
         wf = sum(e["fell"] for e in walk)
-        ws = max((e["stance_slip_mm"] for e in walk), default=math.nan)
-        wy = max((e["trunk_yaw_deg"] for e in walk), default=math.nan)
+        up = [e for e in walk if not e["fell"]]
+        ws = max((e["stance_slip_mm"] for e in up), default=math.nan)
+        wy = max((e["trunk_yaw_deg"] for e in up), default=math.nan)
         print(f"| {mode} | {len(ok)}/{len(stand)} | {slip:.3f} ({len(flat)}) | {yaw:.4f} | {t_slip:.3f} "
               f"({len(tipped)}) | {t_yaw:.3f} | {wf}/{len(walk)} | "
               f"{ws:.3f} | {wy:.3f} | {creep[0]:.3f} / {creep[1]:.3f} | {1e6 * cost:.0f} |", flush=True)
