@@ -76,7 +76,9 @@ RECOMMENDED_CONTACT = "elliptic_noslip"
 """The measured choice against creep (CHANGELOG.md, ``scripts/measure_contact.py``): after
 1–2.4 N·s no-tip pushes the soles move 0.035 mm at most (the model's contact: 0.50 mm), a
 statue on a 5°/10° slope does not creep (model: 0.41 / 1.28 mm/s), yaw after a tip 0.004°
-(model 0.15°), at the same cost per tick (61 against 60 µs).  Not the default: the
+(model 0.15°), at the same cost per tick (61 against 60 µs).  Walking it changes outcomes:
+of four 0.9 N·s pushes it falls once (spinning 42° about the vertical) where the model's
+creeping feet survive all (one push is no evidence either way).  Not the default: the
 nominal model's contact stays as it is (``"model"``), so that the nominal world is
 unchanged; suites that want realism name it."""
 
