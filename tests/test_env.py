@@ -429,3 +429,13 @@ def test_version_1_ids_are_registered_next_to_version_0():
         assert a.kwargs == b.kwargs and a.max_episode_steps == b.max_episode_steps
     env = gym.make(balance_env.STAND_ID)
     assert env.spec.id == "balance_env/HOAP1Stand-v1" and env.spec.version == 1
+
+
+def test_checkers_pass_on_a_fully_perturbed_world():
+    world = dict(WORLD, tilt_rate_deg_s=0.5, tilt_max_deg=1.0, torque_limit=[7.0, 9.0], kv_scale=[0.5, 1.5],
+                 sensing={"mode": "estimated", "com_noise": 1e-4, "delay_ticks": 2, "observer": "zmp"})
+    env = BalanceEnv(world=world)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)  # includes: same seed, same observation
+    assert [str(w.message) for w in caught] == []
