@@ -18,7 +18,7 @@ from balance_env.pattern import standing_pattern
 from balance_env.rollout import Rollout
 from balance_env.sim import Push, Simulation
 
-STAND = "balance_env:balance_env/HOAP1Stand-v0"
+STAND = "balance_env:balance_env/HOAP1Stand-v1"
 BALANCER_MODES = [m for m in ACTION_MODES if m != "joint_residual"]
 
 
@@ -35,7 +35,7 @@ def _rollout(env, actions, seed=0):
     return np.array(out), infos
 
 
-WALK = "balance_env:balance_env/HOAP1Walk-v0"
+WALK = "balance_env:balance_env/HOAP1Walk-v1"
 
 
 @pytest.mark.parametrize("env_id", [STAND, WALK])
