@@ -37,9 +37,8 @@ from .support import ConvexPolygon, support_polygon
 __all__ = ["BalancerConfig", "BalancerRecord", "Balancer"]
 
 
-#: How far inside the support polygon (m) the measured and the referential ZMP must be
-#: for the ZMP observer to learn from a tick (at the edge the sole tips and the real
-#: ZMP cannot follow the referential one).
+#: How far inside the support polygon (m) the measured ZMP must be for the ZMP observer
+#: to learn from a tick (at the edge the sole tips and the cart-table relation fails).
 _OBSERVER_MARGIN = 0.005
 
 
@@ -82,15 +81,17 @@ class BalancerConfig:
             driven onto stretched knees; docs/diagnosis.md).
         zmp_correction: the time constant (s) of the ZMP observer, or 0 (off, the paper's
             law).  When on, the horizontal COG fed to phase 1 is the sensed COG plus an
-            offset ``ô`` corrected each tick by the innovation ``ν = x_Z,measured −
-            ʳᵉᶠx_Z,previous``: phase 1's referential ZMP is where the ZMP should be if
-            the corrected COG were the true one (``ʳᵉᶠx_Z = x − ʳᵉᶠẍ/ζ``), so a
-            persistent difference is the COG the sensing cannot see (e.g. an estimated
-            COG on a robot with a COM offset); ``ô += Δt/τ ν``, a first-order observer
-            of time constant τ.  Corrected only on ticks where the soles carry at least
-            half the nominal weight and both the measured and the previous referential
-            ZMP lie 5 mm inside the support polygon (at the edge the sole tips and the
-            real ZMP cannot follow the referential one).
+            offset ``ô`` corrected each tick by the cart-table innovation
+            ``ν = x_Z,measured − (x_G + ô − (z_G − z_Z) ẍ_G / g)``, ``ẍ_G`` the change of
+            the sensed COG velocity over the tick: at any frequency the measured ZMP
+            lies where the true COG's dynamics put it, so a persistent ``ν`` is the COG
+            the sensing cannot see (e.g. an estimated COG on a robot with a COM offset);
+            ``ô += Δt/τ ν``, a first-order observer of time constant τ.  Corrected only
+            on ticks where the soles carry at least half the nominal weight and the
+            measured ZMP lies 5 mm inside the support polygon (at the edge the sole tips
+            and the relation fails).  (A first version used phase 1's referential ZMP as
+            the expectation; the real ZMP lags it through soft servos, and it fell more
+            often on soft-servo walking: docs/diagnosis.md.)
     """
 
     joints: str | Sequence[str] = "whole_body"
@@ -164,7 +165,7 @@ class Balancer:
         self._relative_z = config.vertical == "relative"
         self._z_bias = 0.0
         self._zmp_obs = ZMPOffsetObserver(config.zmp_correction) if config.zmp_correction > 0 else None
-        self._expected_zmp = None
+        self._last_com_vel = None
         self._need_polygon = self._need_polygon or self._zmp_obs is not None
         self._min_force = 0.5 * spec.total_mass * 9.81
         self._dt = float(dt)
@@ -210,7 +211,7 @@ class Balancer:
         self.guarded = False
         if self._zmp_obs is not None:
             self._zmp_obs.reset()
-        self._expected_zmp = None
+        self._last_com_vel = None
         if not self._relative_z:
             self.phase1.reset(meas.com, sample.com)
             return
@@ -225,10 +226,17 @@ class Balancer:
         ``update``: feed this tick's ZMP to the observer)."""
         com = np.array(meas.com, dtype=float)
         if self._zmp_obs is not None:
-            loaded = float(meas.sole_force[0] + meas.sole_force[1]) >= self._min_force
-            if update and loaded and self._expected_zmp is not None and np.isfinite(meas.zmp[0]) \
-                    and self.polygon(now).margin(meas.zmp) > _OBSERVER_MARGIN:
-                self._zmp_obs.correct(np.asarray(meas.zmp[:2]) - self._expected_zmp, self._dt)
+            vel = np.asarray(meas.com_vel, dtype=float)
+            if update and self._last_com_vel is not None:
+                loaded = float(meas.sole_force[0] + meas.sole_force[1]) >= self._min_force
+                if loaded and np.isfinite(meas.zmp[0]) and self.polygon(now).margin(meas.zmp) > _OBSERVER_MARGIN:
+                    # cart-table: x_Z = x_G - (z_G - z_Z) ẍ_G / g, with ẍ_G from the sensed COG velocity
+                    acc = (vel[:2] - self._last_com_vel[:2]) / self._dt
+                    h = float(com[2] - meas.zmp[2])
+                    expected = com[:2] + self._zmp_obs.offset - (h / 9.81) * acc
+                    self._zmp_obs.correct(np.asarray(meas.zmp[:2]) - expected, self._dt)
+            if update:
+                self._last_com_vel = vel.copy()
             com[:2] += self._zmp_obs.offset
         if self._sole_frame:
             k = 0 if now.support_foot == "right" else 1
@@ -268,9 +276,6 @@ class Balancer:
             if self.guarded:
                 return self._guarded_step(com, now, nxt)
         p1 = self.phase1.step(com, com_cmd, now.zmp, now.fz, polygon)
-        if self._zmp_obs is not None:
-            inside = polygon.margin(p1.zmp_ref) > _OBSERVER_MARGIN
-            self._expected_zmp = p1.zmp_ref[:2].copy() if inside else None
         dx = p1.dx
         if dx_residual is not None:
             dx = dx + dx_residual
@@ -285,7 +290,7 @@ class Balancer:
         replay the pattern's own increment on top of it; phase 1 carries the pattern's
         COG motion so that it resumes smoothly when the guard releases."""
         dx = np.asarray(nxt.com) - np.asarray(now.com)
-        self._expected_zmp = None
+        self._last_com_vel = None
         self.phase1.reset(com, now.com, dx=dx)
         lo, hi = self.phase2.lo, self.phase2.hi
         self.theta_ref = np.minimum(np.maximum(self.theta_ref + (nxt.theta - now.theta), lo), hi)

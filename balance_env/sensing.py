@@ -42,9 +42,9 @@ half the robot's nominal weight) and adds the estimate ``ô`` to the sensed COG:
 robot at rest whose model is wrong by a COM offset it converges to the true COG
 exponentially, ``e^{−t/τ}`` (within 1 % after ``4.6 τ``).  While walking the ZMP
 swings between the feet about the COG and the filter's ripple is about that swing
-divided by ``ω τ`` (ω the gait's angular frequency); a controller that knows the
-pattern can remove the swing (the pattern-aware version in
-:class:`balance_env.balancer.Balancer`, ``zmp_correction``).
+divided by ``ω τ`` (ω the gait's angular frequency); the controller-side version in
+:class:`balance_env.balancer.Balancer` (``zmp_correction``) removes the swing with the
+cart-table term ``(z_G − z_Z) ẍ_G / g``.
 """
 
 from __future__ import annotations
