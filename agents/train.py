@@ -40,6 +40,8 @@ from pathlib import Path
 import gymnasium as gym
 import yaml
 
+import balance_env
+
 from .config import ConfigError, RunConfig, TrainingOptions, version_changes, versions
 from .experiment import Experiment
 from .files import CONFIG_NAME, atomic_write_text, dump_yaml, find_run_config, move_run_aside
@@ -59,7 +61,7 @@ from .seeds import MAX_SEED
 __all__ = ["STAND_ID", "build_parser", "config_new", "config_rerun", "config_resume", "read_config",
            "checkpoint_timesteps", "default_out", "main"]
 
-STAND_ID = "balance_env/HOAP1Stand-v0"
+STAND_ID = balance_env.STAND_ID  # the current standing id (HOAP1Stand-v1)
 _DEFAULTS = TrainingOptions()
 _TRAINING_FLAGS = ("eval_freq", "eval_episodes", "checkpoint_freq", "device", "torch_threads", "tensorboard_log")
 

@@ -53,31 +53,45 @@ _anchors:
       net_arch: [256, 256]
 
 # ---------------------------------------------------------------- standing, pushes 0.25-1.0 J_cap
-balance_env/HOAP1Stand-v0:          # action mode residual (the default; rl-zoo3 reads this one)
+balance_env/HOAP1Stand-v1: &stand_residual          # action mode residual (the default; rl-zoo3 reads this one)
   <<: *sac_method
-balance_env/HOAP1Stand-v0-gains:
+balance_env/HOAP1Stand-v1-gains: &stand_gains
   <<: *sac_method
-balance_env/HOAP1Stand-v0-weights:
+balance_env/HOAP1Stand-v1-weights: &stand_weights
   <<: *sac_method
-balance_env/HOAP1Stand-v0-gains_weights:
+balance_env/HOAP1Stand-v1-gains_weights: &stand_gains_weights
   <<: *sac_method
   n_timesteps: 750000
-balance_env/HOAP1Stand-v0-joint_residual:
+balance_env/HOAP1Stand-v1-joint_residual: &stand_joint_residual
   <<: *sac_pure_rl
 
 # ---------------------------------------------------------------- walking, pushes 0.1-0.4 J_cap
-balance_env/HOAP1Walk-v0:           # action mode residual (the default; rl-zoo3 reads this one)
+balance_env/HOAP1Walk-v1: &walk_residual           # action mode residual (the default; rl-zoo3 reads this one)
   <<: *sac_method
   n_timesteps: 1000000
-balance_env/HOAP1Walk-v0-gains:
+balance_env/HOAP1Walk-v1-gains: &walk_gains
   <<: *sac_method
   n_timesteps: 1000000
-balance_env/HOAP1Walk-v0-weights:
+balance_env/HOAP1Walk-v1-weights: &walk_weights
   <<: *sac_method
   n_timesteps: 1000000
-balance_env/HOAP1Walk-v0-gains_weights:
+balance_env/HOAP1Walk-v1-gains_weights: &walk_gains_weights
   <<: *sac_method
   n_timesteps: 1500000
-balance_env/HOAP1Walk-v0-joint_residual:
+balance_env/HOAP1Walk-v1-joint_residual: &walk_joint_residual
   <<: *sac_pure_rl
   n_timesteps: 3000000
+
+# ---------------------------------------------------------------- the first release's ids (-v0)
+# Same entries: -v0 and -v1 differ only in perturbed worlds (CHANGELOG.md); the bundled
+# agents were trained on -v0.
+balance_env/HOAP1Stand-v0: *stand_residual
+balance_env/HOAP1Stand-v0-gains: *stand_gains
+balance_env/HOAP1Stand-v0-weights: *stand_weights
+balance_env/HOAP1Stand-v0-gains_weights: *stand_gains_weights
+balance_env/HOAP1Stand-v0-joint_residual: *stand_joint_residual
+balance_env/HOAP1Walk-v0: *walk_residual
+balance_env/HOAP1Walk-v0-gains: *walk_gains
+balance_env/HOAP1Walk-v0-weights: *walk_weights
+balance_env/HOAP1Walk-v0-gains_weights: *walk_gains_weights
+balance_env/HOAP1Walk-v0-joint_residual: *walk_joint_residual
