@@ -85,7 +85,7 @@ WALK_LEVELS = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
 MODEL_PUSH_STAND_LEVELS = (0.75, 1.0, 1.25, 1.5)
 MODEL_PUSH_WALK_LEVELS = (0.5, 1.0, 1.5, 2.0)
 SOFT_STAND_LEVELS = (0.25, 0.5, 0.75, 1.0)
-SUSTAINED_LEVELS = (4.0, 6.0, 8.0, 10.0, 12.0)
+SUSTAINED_LEVELS = (8.0, 12.0, 16.0, 20.0, 24.0)
 SLOPE_LEVELS = (3.0, 6.0, 9.0, 12.0)
 #: The model error of the model-error suites (a :class:`balance_env.world.WorldConfig` dict).
 MODEL_ERROR = {"mass_scale": 0.1, "link_com_offset": 0.003}
