@@ -6,12 +6,15 @@ Each suite is a deterministic scenario list made from ``--seed`` (see
 stored with the results.  For each suite, under ``--out/<suite>/``:
 
   manifest.json    the suite, seed, scenario list and its hash, the code's hash, the
-                   versions of python, mujoco, numpy, numba, torch and SB3
+                   versions of python, mujoco, numpy, numba, torch and SB3, the
+                   environment's dynamics version and ids (``balance_env.ENV_VERSION``)
   episodes.jsonl   one line per (controller, scenario): fallen, time of fall, max COG
                    error, min ZMP margin, peak joint torque (appended and fsync'ed
                    line by line: an interrupted run loses nothing already written)
   summary.json     fall rate per controller and level with a 95 % Wilson interval,
-                   critical level (fall rate crossing 50 %), written atomically
+                   critical level (fall-rate grid crossing 50 %), every controller's
+                   paired Δ against the reference (bootstrap interval, McNemar p),
+                   written atomically
   summary.md       the Markdown table that is also printed
   fall_rate.png / envelope.png
 and, for more than one suite, ``--out/comparison.md``: suites × controllers, each cell
