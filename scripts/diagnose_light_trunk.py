@@ -4,7 +4,8 @@ Standing, oracle sensing, trunk mass and inertia ×0.8 (consistent: ``mj_setCons
 Prints, every second: the true COG minus the pattern COG (mm, x y z), the measured ZMP
 minus the true COG's ground point (mm), the knee angles of ʳᵉᶠθ (deg) and phase 2's
 limited joints.  Usage: ``python scripts/diagnose_light_trunk.py [controller] [pattern]
-[seconds] [trunk_mass_factor]``."""
+[seconds] [trunk_mass_factor]``, or ``--response [trunk_mass_factor]`` for the
+response of the true COG to phase 2's referential displacement (:func:`response_matrix`)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from balance_env.controllers import make_controller
 from balance_env.patterns import named_pattern
+from balance_env.phase2 import WholeBodySolver
 from balance_env.robot import hoap1
 from balance_env.rollout import Rollout
 from balance_env.sim import Simulation
@@ -29,7 +31,41 @@ def light_trunk_model(spec, factor):
     return m
 
 
+def response_matrix(spec, model, eps=1e-4):
+    """How the world's COG (relative to the right sole, sole frame) moves per metre of
+    referential COG displacement that phase 2 realises through the nominal model, standing
+    (3×3: column j is the response to a displacement along axis j)."""
+    pat = named_pattern(spec, "stand")
+    s = pat.sample(0)
+    solver = WholeBodySolver(spec, spec.joint_group("whole_body"), np.ones(spec.n_joints))
+    out = np.empty((2, 3, 3))
+    for w, mdl in enumerate((spec.nominal_model, model)):
+        d = mujoco.MjData(mdl)
+        for j in range(3):
+            dx = np.zeros(3)
+            dx[j] = eps
+            theta = solver.solve(spec.stand_joint_angles.copy(), s.theta, dx, "right", s.feet).theta_ref
+            cols = []
+            for th in (spec.stand_joint_angles, theta):
+                d.qpos[:] = spec.stand_qpos
+                d.qpos[spec.qpos_adr] = th
+                mujoco.mj_kinematics(mdl, d)
+                mujoco.mj_comPos(mdl, d)
+                k = spec.sole_site_ids[0]
+                R = d.site_xmat[k].reshape(3, 3)
+                cols.append(R.T @ (d.subtree_com[spec.root_body_id] - d.site_xpos[k]))
+            out[w, :, j] = (cols[1] - cols[0]) / eps
+    return out
+
+
 def main(argv):
+    if len(argv) > 1 and argv[1] == "--response":
+        spec = hoap1()
+        r = response_matrix(spec, light_trunk_model(spec, float(argv[2]) if len(argv) > 2 else 0.8))
+        print("COG response to phase 2's referential displacement (nominal, then world):")
+        print(np.array2string(r[0], precision=3, suppress_small=True))
+        print(np.array2string(r[1], precision=3, suppress_small=True))
+        return
     name = argv[1] if len(argv) > 1 else "cog_jacobian"
     pat_name = argv[2] if len(argv) > 2 else "stand"
     seconds = float(argv[3]) if len(argv) > 3 else 10.0
@@ -65,3 +101,4 @@ def main(argv):
 
 if __name__ == "__main__":
     main(sys.argv)
+
