@@ -121,3 +121,15 @@ def test_the_standard_comparison_defaults():
         assert len(agents) == (s in cli.AGENT_SUITES)
         n = len(make_suite(s, cli.default_episodes(s)))
         assert n >= 40, (s, n)  # enough scenarios for a 0.2 difference to show (see cli.DEFAULT_EPISODES)
+
+
+def test_add_controllers_extends_every_suite_and_refuses_a_repeat():
+    from balance_env.benchmark import cli
+    from balance_env.errors import BalanceEnvValueError
+
+    args = cli.build_parser().parse_args(["--no-plots", "--add-controllers", "cog_jacobian_soft,legs_only"])
+    _, per_suite, _ = cli._prepare(args)
+    assert all(cs[-2:] == ["cog_jacobian_soft", "legs_only"] for cs in per_suite.values())
+    assert per_suite["walk-model-push"][:3] == list(cli.DEFAULT_ANALYTIC)
+    with pytest.raises(BalanceEnvValueError, match="cog_jacobian, which suite"):
+        cli._prepare(cli.build_parser().parse_args(["--no-plots", "--add-controllers", "cog_jacobian"]))

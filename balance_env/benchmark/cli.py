@@ -36,6 +36,7 @@ Examples:
   python evaluate.py
   python evaluate.py --suite envelope --controllers open_loop,cog_jacobian --workers 2
   python evaluate.py --suite stand-levels --episodes 20 --resume
+  python evaluate.py --add-controllers cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,cog_jacobian_zmp
   python evaluate.py --suite walk-model-error,walk-model-error-estimated --episodes 200 --reference open_loop
   python evaluate.py --controllers cog_jacobian,ppo:stand_residual_ppo
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
@@ -261,6 +262,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--episodes", type=int, default=None,
                     help="episodes per level (level suites) or in all (default: 10 per level / 40 in all for the "
                          "discriminating suites, 8 per level for stand-sustained, 4 for the first-release suites)")
+    ap.add_argument("--add-controllers", default=None, metavar="LIST",
+                    help="comma-separated controllers run in every suite besides --controllers (or the defaults), "
+                         "e.g. the variants cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,"
+                         "cog_jacobian_zmp for the full standard comparison")
     ap.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="NAME",
                     help=f"the controller the others are compared with, paired on the same scenarios (fall-rate "
                          f"difference, bootstrap interval, McNemar p) (default {DEFAULT_REFERENCE})")
@@ -295,6 +300,14 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
     else:
         given = _split(args.controllers, "controllers")
         per_suite = {s: given for s in suites}
+    if args.add_controllers is not None:
+        extra = _split(args.add_controllers, "add-controllers")
+        for su in suites:
+            both = [c for c in extra if c in per_suite[su]]
+            if both:
+                raise BalanceEnvValueError(f"--add-controllers names {', '.join(both)}, which suite {su} runs "
+                                           "already: every episode would be run and counted twice")
+            per_suite[su] = [*per_suite[su], *extra]
     for c in dict.fromkeys(c for cs in per_suite.values() for c in cs):
         check_controller(c, agent_options["action_mode"])
     if args.reference != DEFAULT_REFERENCE and not any(args.reference in cs for cs in per_suite.values()):
