@@ -42,9 +42,11 @@ from balance_env.agents import (
 from balance_env.agents.config import ConfigError, RunConfig
 from balance_env.agents.experiment import Experiment
 
+import balance_env
+
 ROOT = Path(__file__).resolve().parents[1]
-STAND = "balance_env/HOAP1Stand-v0"
-WALK = "balance_env/HOAP1Walk-v0"
+STAND = balance_env.STAND_ID  # the current ids (-v1); the bundled agents name -v0
+WALK = balance_env.WALK_ID
 MODES = ("gains", "weights", "gains_weights", "residual", "joint_residual")
 METHOD_MODES = ("gains", "weights", "gains_weights", "residual")
 SHORT = {"episode_duration": 0.5}
@@ -530,7 +532,9 @@ def test_bundled_agents_by_name(tmp_path):
     assert set(bundled) >= {"stand_residual_ppo", "walk_gains_ppo", "walk_residual_ppo"}
     assert all(p.name == "model.zip" and p.is_file() for p in bundled.values())
     agent = load_agent("ppo:stand_residual_ppo")
-    assert agent.path == bundled["stand_residual_ppo"] and (agent.env_id, agent.action_mode) == (STAND, "residual")
+    # the bundled agents were trained on the first release's id
+    assert agent.path == bundled["stand_residual_ppo"]
+    assert (agent.env_id, agent.action_mode) == ("balance_env/HOAP1Stand-v0", "residual")
     with pytest.raises(FileNotFoundError, match="bundled agents: stand_residual_ppo"):
         load_agent("ppo:no_such_agent")
 
