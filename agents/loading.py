@@ -38,7 +38,8 @@ from .hparams import ACTION_MODES, ALGO_NAMES, DEFAULT_ACTION_MODE, normalize_kw
 from .models import get_algo_class
 from .seeds import EVAL_SEED_BASE
 
-__all__ = ["PRETRAINED_DIR", "Agent", "bundled_agents", "load_agent", "evaluate_agent", "read_zoo_args"]
+__all__ = ["PRETRAINED_DIR", "Agent", "agent_model_path", "bundled_agents", "load_agent", "evaluate_agent",
+           "read_zoo_args"]
 
 #: The bundled agents: ``pretrained/<name>/{model.zip, config.yml, vecnormalize.pkl}``.
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
@@ -153,9 +154,13 @@ class Agent:
         return f"Agent({self.algo}:{self.path}, {self.env_id} {self.action_mode}, {norm})"
 
 
-def _resolve_path(spec: str, path_s: str) -> Path:
+def agent_model_path(path_s: str) -> Path:
+    """The model file that the ``PATH`` part of an ``ALGO:PATH`` spec names: a bundled
+    agent's ``model.zip`` for a bare bundled name, a run folder's ``model.zip`` (or
+    ``final_model.zip``), the path with ``.zip`` added where that exists, else the path
+    itself (which may not exist: :func:`load_agent` then says so)."""
     path = Path(path_s).expanduser()
-    if not path.exists() and "/" not in path_s and path.suffix != ".zip":
+    if not path.exists() and "/" not in path_s and "\\" not in path_s and path.suffix != ".zip":
         bundled = bundled_agents()
         if path_s in bundled:
             return bundled[path_s]
@@ -165,6 +170,11 @@ def _resolve_path(spec: str, path_s: str) -> Path:
                 return path / name
     if not path.is_file() and path.suffix != ".zip" and Path(f"{path}.zip").is_file():
         path = Path(f"{path}.zip")
+    return path
+
+
+def _resolve_path(spec: str, path_s: str) -> Path:
+    path = agent_model_path(path_s)
     if not path.is_file():
         names = ", ".join(bundled_agents()) or "none"
         raise BalanceEnvFileError(f"model file not found: {path} (agent spec {spec!r}; bundled agents: {names})")

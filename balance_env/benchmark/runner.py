@@ -74,6 +74,7 @@ def _agents():
     try:
         import balance_env.agents as agents
         import balance_env.agents.files  # noqa: F401  (find_run_config, zoo_params_dir)
+        import balance_env.agents.loading  # noqa: F401  (agent_model_path)
     except ImportError as exc:
         raise BalanceEnvValueError(f"agents need the rl extra (pip install 'balance_env[rl]'): {exc}") from exc
     return agents
@@ -81,29 +82,14 @@ def _agents():
 
 def _bundled() -> dict[str, Path]:
     """Bundled agent name -> model file."""
-    out = {}
-    for name, p in _agents().bundled_agents().items():
-        p = Path(p)
-        out[name] = p / "model.zip" if p.is_dir() else p
-    return out
+    return _agents().bundled_agents()
 
 
 def agent_path(name: str) -> Path:
     """The model file of an agent controller: ``ALGO:NAME`` of a bundled agent, else
-    ``ALGO:PATH`` (a ``.zip`` suffix may be left out)."""
-    _, _, path_s = name.partition(":")
-    p = Path(path_s).expanduser()
-    if not p.is_file() and "/" not in path_s and "\\" not in path_s and p.suffix != ".zip":
-        bundled = _bundled()
-        if path_s in bundled:
-            return bundled[path_s]
-    if p.is_dir():
-        for model in ("model.zip", "final_model.zip"):
-            if (p / model).is_file():
-                return p / model
-    if not p.is_file() and p.suffix != ".zip" and Path(f"{p}.zip").is_file():
-        p = Path(f"{p}.zip")
-    return p
+    ``ALGO:PATH`` (a ``.zip`` suffix may be left out); see
+    :func:`balance_env.agents.loading.agent_model_path`."""
+    return _agents().loading.agent_model_path(name.partition(":")[2])
 
 
 def agent_fingerprint(name: str) -> str:
