@@ -1,6 +1,6 @@
 """Environment throughput: env steps per second and real-time factor per action mode.
 
-Runs ``HOAP1Stand-v0`` (default kwargs except ``pushes``) with a zero action in every
+Runs ``HOAP1Stand-v1`` (default kwargs except ``pushes``) with a zero action in every
 action mode on one process/core, then Gymnasium's ``Humanoid-v5`` with random actions
 for reference, in the same run.  The real-time factor is simulated seconds per wall
 second.  Each figure is timed ``--repeats`` times (``--steps`` env steps each, after a
@@ -19,6 +19,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
+import balance_env
 from balance_env.env import ACTION_MODES
 
 
@@ -48,7 +49,7 @@ def main(argv=None) -> None:
     ap.add_argument("--steps", type=int, default=1000, help="timed env steps per repeat (default 1000)")
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats per mode (default 5)")
     ap.add_argument("--pushes", action="store_true", help="keep the registered random pushes")
-    ap.add_argument("--env", default="balance_env/HOAP1Stand-v0", help="env id (default the standing env)")
+    ap.add_argument("--env", default=balance_env.STAND_ID, help=f"env id (default {balance_env.STAND_ID})")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.repeats < 1:
         ap.error(f"--steps and --repeats must be positive, got {args.steps} and {args.repeats}")
