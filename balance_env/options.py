@@ -22,13 +22,16 @@ T = TypeVar("T")
 __all__ = ["from_dict", "real", "real_range", "positive_int", "finite_vector"]
 
 
-def from_dict(cls: type[T], value: dict[str, Any], label: str) -> T:
+def from_dict(cls: type[T], value: dict[str, Any], label: str, *, lists_to_tuples: bool = True) -> T:
     """``cls(**value)``, with a clear error naming unknown keys and the allowed ones;
-    lists become tuples (JSON and YAML give lists for ranges)."""
+    lists become tuples (JSON and YAML give lists for ranges) unless ``lists_to_tuples``
+    is false (the class then reads lists itself)."""
     allowed = {f.name for f in dataclasses.fields(cls)}
     bad = set(value) - allowed
     if bad:
         raise BalanceEnvValueError(f"unknown {label} option(s) {sorted(bad)}; allowed: {sorted(allowed)}")
+    if not lists_to_tuples:
+        return cls(**value)
     return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
 
 

@@ -52,7 +52,7 @@ import mujoco
 import numpy as np
 
 from .errors import BalanceEnvTypeError, BalanceEnvValueError
-from .options import finite_vector, real, real_range
+from .options import finite_vector, from_dict, real, real_range
 from .robot_spec import RobotSpec
 from .sensing import SensingConfig
 from .sensors import Measurement
@@ -196,11 +196,7 @@ class WorldConfig:
         if isinstance(value, cls):
             return value
         if isinstance(value, dict):
-            allowed = {f.name for f in dataclasses.fields(cls)}
-            bad = set(value) - allowed
-            if bad:
-                raise BalanceEnvValueError(f"unknown world option(s) {sorted(bad)}; allowed: {sorted(allowed)}")
-            return cls(**value)
+            return from_dict(cls, value, "world", lists_to_tuples=False)
         raise BalanceEnvTypeError(f"world must be None, a WorldConfig or a dict, got {type(value).__name__}")
 
     def as_dict(self) -> dict:
