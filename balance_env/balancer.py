@@ -5,8 +5,9 @@
 what the controller believes (the paper's "modelization errors").  Each 1 ms tick it
 takes the measured state and two pattern samples (this tick's, for phase 1, and the
 next tick's, for phase 2) and returns ``ʳᵉᶠθ_{i+1}`` with a :class:`BalancerRecord`:
-it satisfies :class:`balance_env.controllers.Controller` (its one per-step keyword is
-``dx_residual``, the environment's residual action), so
+it satisfies :class:`balance_env.controllers.Controller` (its per-step keywords are
+``dx_residual``, the environment's residual action, and ``theta_offset``, its
+joint-offset action), so
 :class:`balance_env.rollout.Rollout` runs it like any other controller.
 
 Support foot rule (:attr:`balance_env.pattern.PatternSample.support_foot`): in single
@@ -259,9 +260,15 @@ class Balancer:
         now: PatternSample,
         nxt: PatternSample,
         dx_residual: np.ndarray | None = None,
+        theta_offset: np.ndarray | None = None,
     ) -> tuple[np.ndarray, BalancerRecord]:
         """One tick.  ``dx_residual`` (3,), if given, is added to phase 1's COG
-        displacement before phase 2 (the residual action of the environment)."""
+        displacement before phase 2 (the residual action of the environment).
+        ``theta_offset`` (n, rad), if given, is added to the returned joint targets,
+        clipped to the joint limits, *after* phase 2: the balancer's own ʳᵉᶠθ (the
+        state phase 2 integrates) is not changed by it, so the offset acts on the
+        servos only and the balancer keeps running as without it; an all-zero offset
+        returns phase 2's ʳᵉᶠθ bit for bit (the joint-offset action)."""
         cfg = self.config
         polygon = self.polygon(now) if self._need_polygon else None
         com_cmd = now.com
@@ -274,7 +281,8 @@ class Balancer:
         if cfg.contact_guard:
             self._update_guard(meas, polygon)
             if self.guarded:
-                return self._guarded_step(com, now, nxt)
+                theta, rec = self._guarded_step(com, now, nxt)
+                return self._offset(theta, theta_offset), rec
         p1 = self.phase1.step(com, com_cmd, now.zmp, now.fz, polygon)
         dx = p1.dx
         if dx_residual is not None:
@@ -283,7 +291,12 @@ class Balancer:
         p2 = self.phase2.solve(self.theta_ref, nxt.theta, dx, support, nxt.feet)
         self.theta_ref = p2.theta_ref
         rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
-        return self.theta_ref, rec
+        return self._offset(self.theta_ref, theta_offset), rec
+
+    def _offset(self, theta: np.ndarray, theta_offset: np.ndarray | None) -> np.ndarray:
+        if theta_offset is None:
+            return theta
+        return np.minimum(np.maximum(theta + theta_offset, self.spec.lower), self.spec.upper)
 
     def _guarded_step(self, com, now: PatternSample, nxt: PatternSample) -> tuple[np.ndarray, BalancerRecord]:
         """While a sole tips: keep the current modification of the motion frozen and
