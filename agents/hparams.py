@@ -18,6 +18,7 @@ from typing import Any
 
 import yaml
 
+from balance_env.actions import ACTION_MODES as _ENV_ACTION_MODES
 from balance_env.errors import BalanceEnvFileError, BalanceEnvKeyError, BalanceEnvValueError
 
 __all__ = ["ALGO_NAMES", "ACTION_MODES", "DEFAULT_ACTION_MODE", "HYPERPARAMS_DIR", "RUN_KEYS",
@@ -25,7 +26,8 @@ __all__ = ["ALGO_NAMES", "ACTION_MODES", "DEFAULT_ACTION_MODE", "HYPERPARAMS_DIR
            "apply_overrides", "normalize_kwargs"]
 
 ALGO_NAMES = ("ppo", "sac")
-ACTION_MODES = ("gains", "weights", "gains_weights", "residual", "joint_residual")
+#: The env's action modes (one list: :data:`balance_env.actions.ACTION_MODES`).
+ACTION_MODES = _ENV_ACTION_MODES
 #: BalanceEnv's default ``action_mode``: its entry is keyed by the bare env id.
 DEFAULT_ACTION_MODE = "residual"
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"

@@ -1,19 +1,22 @@
 """balance_env: the COG-Jacobian whole-body balancer (Sugihara & Nakamura, IROS 2002)
 on a MuJoCo HOAP-1, as a library and as Gymnasium environments.
 
-Environment ids (``gym.make("balance_env:balance_env/HOAP1Stand-v1")`` works without a
+Environment ids (``gym.make("balance_env:balance_env/HOAP1Stand-v2")`` works without a
 prior import):
 
-* ``balance_env/HOAP1Stand-v1``: standing pattern, a random push every 1–2 s of
+* ``balance_env/HOAP1Stand-v2``: standing pattern, a random push every 1–2 s of
   0.25–1.0 ``J_cap``; 10 s episodes (1000 agent steps of 10 ms).
-* ``balance_env/HOAP1Walk-v1``: the default 10-step walk, random pushes every 1–2 s of
+* ``balance_env/HOAP1Walk-v2``: the default 10-step walk, random pushes every 1–2 s of
   0.1–0.4 ``J_cap``; episodes as long as the walk plus 1 s (10.36 s, 1036 agent steps).
 
-Version 1 (:data:`ENV_VERSION`) is the version whose ``world=`` options are physical
-(consistent masses and inertias, servos, floor, contact, sensing: issue 12).  The ``-v0``
-ids stay registered with the same arguments so that first-release agents load; the
-nominal world of both is bit-identical to the first release's (CHANGELOG.md says what
-differs).
+Version 2 (:data:`ENV_VERSION`) simulates the realistic default world
+(:data:`balance_env.world.REALISTIC_WORLD`: the creep-free contact and the COG estimated
+through the nominal model, not the simulator's oracle) and observes the extras of
+:mod:`balance_env.observations`.  The older ids stay registered as they were, so that
+their agents and results keep meaning what they meant: ``-v1`` (issue 12's physical
+``world=`` options, the model's contact, oracle sensing, the base observation) and
+``-v0`` (the first release; its nominal world is bit-identical to ``-v1``'s).
+CHANGELOG.md says what differs.
 
 Layout (the method's block diagram, bottom to top):
 
@@ -53,10 +56,10 @@ from .robot_spec import RobotSpec, RobotSpecError
 from .rollout import Rollout
 from .sim import Push, Simulation
 from .walking import walking_pattern
-from .world import WorldConfig, WorldSample, build_model, world_model
+from .world import REALISTIC_WORLD, WorldConfig, WorldSample, build_model, world_model
 
 __all__ = [
-    "ENV_VERSION", "STAND_ID", "STAND_ID_V0", "WALK_ID", "WALK_ID_V0", "WorldSample", "build_model",
+    "ENV_VERSION", "STAND_ID", "STAND_ID_V0", "STAND_ID_V1", "WALK_ID", "WALK_ID_V0", "WALK_ID_V1", "WorldSample", "build_model",
     "BalanceEnv", "BalanceEnvError", "Balancer", "BalancerConfig", "CONTROLLERS",
     "Controller", "OpenLoop", "Pattern", "PatternSample", "Push", "PushConfig", "RobotSpec", "RobotSpecError",
     "Rollout", "Simulation", "WorldConfig", "biped25", "from_mjcf", "hoap1", "make_controller", "named_pattern",
@@ -67,23 +70,19 @@ __version__ = "0.1.0"
 
 STAND_ID = f"balance_env/HOAP1Stand-v{ENV_VERSION}"
 WALK_ID = f"balance_env/HOAP1Walk-v{ENV_VERSION}"
+STAND_ID_V1 = "balance_env/HOAP1Stand-v1"
+WALK_ID_V1 = "balance_env/HOAP1Walk-v1"
 STAND_ID_V0 = "balance_env/HOAP1Stand-v0"
 WALK_ID_V0 = "balance_env/HOAP1Walk-v0"
 
-for _id in (STAND_ID, STAND_ID_V0):
+_STAND = {"pattern": "stand", "pushes": {"magnitude": (0.25, 1.0), "unit": "jcap", "interval": (1.0, 2.0)}}
+_WALK = {"pattern": "walk", "pushes": {"magnitude": (0.1, 0.4), "unit": "jcap", "interval": (1.0, 2.0)}}
+_CURRENT = {"world": REALISTIC_WORLD, "observation_extras": "all"}
+
+for _id, _kwargs in ((STAND_ID, {**_STAND, **_CURRENT}), (STAND_ID_V1, _STAND), (STAND_ID_V0, _STAND)):
     if _id not in registry:
-        register(
-            id=_id,
-            entry_point="balance_env.env:BalanceEnv",
-            max_episode_steps=1000,
-            kwargs={"pattern": "stand",
-                    "pushes": {"magnitude": (0.25, 1.0), "unit": "jcap", "interval": (1.0, 2.0)}},
-        )
-for _id in (WALK_ID, WALK_ID_V0):
+        register(id=_id, entry_point="balance_env.env:BalanceEnv", max_episode_steps=1000, kwargs=_kwargs)
+for _id, _kwargs in ((WALK_ID, {**_WALK, **_CURRENT}), (WALK_ID_V1, _WALK), (WALK_ID_V0, _WALK)):
     if _id not in registry:
-        register(
-            id=_id,
-            entry_point="balance_env.env:BalanceEnv",
-            max_episode_steps=1100,  # a bound: the env itself truncates at the walk's end + 1 s (1036 steps)
-            kwargs={"pattern": "walk", "pushes": {"magnitude": (0.1, 0.4), "unit": "jcap", "interval": (1.0, 2.0)}},
-        )
+        # max_episode_steps is a bound: the env itself truncates at the walk's end + 1 s (1036 steps)
+        register(id=_id, entry_point="balance_env.env:BalanceEnv", max_episode_steps=1100, kwargs=_kwargs)

@@ -16,7 +16,20 @@ action acts on the controller: :meth:`ActionMode.apply` sets the controller's kn
                    5 cm/s of extra COG velocity command)
 ``joint_residual`` n numbers, no balancer: ``ʳᵉᶠθ = ᶜᵐᵈθ + a · joint_residual_scale`` rad
                    (default 0.1 rad), clipped to the joint limits.  The pure-RL baseline.
+``joint_offset``   n numbers, one per joint (``robot.joint_names`` order), the balancer
+                   running as in every other mode: the servo targets are the balancer's
+                   ``ʳᵉᶠθ + a · joint_offset_scale`` rad (default 0.1 rad, the same
+                   authority as ``joint_residual``, so the two learn on equal terms),
+                   clipped to the joint limits.  The balancer's own ``ʳᵉᶠθ`` is not moved
+                   by the offset (it acts on the servos only), so the agent can do what
+                   the mass-concentrated model ignores: swing the hips or arms for angular
+                   momentum, stiffen or yield a joint, lean against a model error.
+``residual_joint_offset``  both: the 3 COG residuals first, then the n joint offsets.
 =================  ========================================================================
+
+Per joint rather than per group (trunk/hips, arms, legs): a group would tie, e.g., the
+two hip pitches together, and a push from the side needs them apart; the agent's network
+learns any grouping it needs.
 """
 
 from __future__ import annotations
@@ -34,8 +47,9 @@ __all__ = ["ActionMode", "ACTION_MODES", "ACTION_SCALE_DEFAULTS", "make_action_m
 
 #: The scale options and their defaults.
 ACTION_SCALE_DEFAULTS = {"gain_range": 4.0, "weight_range": 10.0, "residual_scale": 5e-5,
-                         "joint_residual_scale": 0.1}
-_SCALE_LOWER = {"gain_range": 1.0, "weight_range": 1.0, "residual_scale": 0.0, "joint_residual_scale": 0.0}
+                         "joint_residual_scale": 0.1, "joint_offset_scale": 0.1}
+_SCALE_LOWER = {"gain_range": 1.0, "weight_range": 1.0, "residual_scale": 0.0, "joint_residual_scale": 0.0,
+                "joint_offset_scale": 0.0}
 
 
 class ActionMode:
@@ -44,7 +58,7 @@ class ActionMode:
     Attributes:
         name: its name in :data:`ACTION_MODES`.
         uses_balancer: False for ``joint_residual`` (the controller is open loop).
-        scales: the scale options it was given (all four; each mode reads its own).
+        scales: the scale options it was given (all of them; each mode reads its own).
     """
 
     name = ""
@@ -127,8 +141,29 @@ class _JointResidual(ActionMode):
         return {"theta_offset": a * self.scales["joint_residual_scale"]}
 
 
+class _JointOffset(ActionMode):
+    name = "joint_offset"
+
+    def size(self) -> int:
+        return self.n_joints
+
+    def apply(self, controller, a):
+        return {"theta_offset": a * self.scales["joint_offset_scale"]}
+
+
+class _ResidualJointOffset(ActionMode):
+    name = "residual_joint_offset"
+
+    def size(self) -> int:
+        return 3 + self.n_joints
+
+    def apply(self, controller, a):
+        return {"dx_residual": a[:3] * self.scales["residual_scale"],
+                "theta_offset": a[3:] * self.scales["joint_offset_scale"]}
+
+
 _MODES: dict[str, type[ActionMode]] = {m.name: m for m in (_Gains, _Weights, _GainsWeights, _Residual,
-                                                           _JointResidual)}
+                                                           _JointResidual, _JointOffset, _ResidualJointOffset)}
 #: The action modes' names.
 ACTION_MODES = tuple(_MODES)
 

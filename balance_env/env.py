@@ -8,10 +8,12 @@ action is the pure method exactly (same trajectory, bit for bit).
 The environment is assembled from rooms of its own:
 
 * action modes (``gains``, ``weights``, ``gains_weights``, ``residual``,
-  ``joint_residual``): :mod:`balance_env.actions` (space, scales, how an action acts);
+  ``joint_residual``, ``joint_offset``, ``residual_joint_offset``):
+  :mod:`balance_env.actions` (space, scales, how an action acts);
 * the observation layout (``com_error``, ``com_vel``, ``zmp``, ``zmp_ref``,
   ``trunk_quat``, ``trunk_angvel``, ``joint_error``, ``joint_vel``, ``sole_forces``,
-  ``support``, ``progress``): :mod:`balance_env.observations`
+  ``support``, ``progress``, and the extras ``com_sole``, ``sole_tilt``, ``cog_dx``,
+  ``last_action``): :mod:`balance_env.observations`
   (:attr:`BalanceEnv.observation_structure` maps each name to its slice);
 * reward terms (``alive``, ``com``, ``pattern``, ``zmp_margin``, ``fall``; weights in
   ``reward_weights``, each weighted term in ``info["reward_<name>"]``):
@@ -64,8 +66,10 @@ from .world import WorldConfig, WorldSample, build_model, noisy_measurement
 
 __all__ = ["ENV_VERSION", "BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES"]
 
-ENV_VERSION = 1
-"""The registered ids' version (``HOAP1Stand-v1``): 1 = issue 12's physical world options."""
+ENV_VERSION = 2
+"""The registered ids' version (``HOAP1Stand-v2``): 1 = issue 12's physical world options;
+2 = the realistic default world (:data:`balance_env.world.REALISTIC_WORLD`: creep-free
+contact, estimated COG) and the observation extras."""
 
 _TICK = 0.001
 _RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
@@ -90,6 +94,9 @@ class BalanceEnv(gym.Env):
         gain_range, weight_range: the log-scale spans of the gains / weights actions.
         residual_scale: metres per tick of COG displacement at ``|a| = 1``.
         joint_residual_scale: radians at ``|a| = 1`` in ``joint_residual`` mode.
+        joint_offset_scale: radians at ``|a| = 1`` in the ``joint_offset`` modes.
+        observation_extras: extra observation entries (``"all"`` or names from
+            :data:`balance_env.observations.OBSERVATION_EXTRAS`; default none).
         reward_weights: weights of the reward terms, overriding any of :data:`REWARD_TERMS`.
         render_mode: ``"rgb_array"`` or ``"human"``.
         width, height: rendered image size (positive integers, pixels).
@@ -111,6 +118,8 @@ class BalanceEnv(gym.Env):
         weight_range: float = 10.0,
         residual_scale: float = 5e-5,
         joint_residual_scale: float = 0.1,
+        joint_offset_scale: float = 0.1,
+        observation_extras: tuple[str, ...] | str = (),
         reward_weights: dict[str, float] | None = None,
         render_mode: str | None = None,
         width: int = 480,
@@ -129,7 +138,8 @@ class BalanceEnv(gym.Env):
         self.spec_robot = robot
         self.action = make_action_mode(action_mode, robot.n_joints, gain_range=gain_range,
                                        weight_range=weight_range, residual_scale=residual_scale,
-                                       joint_residual_scale=joint_residual_scale)
+                                       joint_residual_scale=joint_residual_scale,
+                                       joint_offset_scale=joint_offset_scale)
         self.action_mode = action_mode
         self.pattern_name, self.pattern = self._pattern_of(robot, pattern)
         if self.pattern.theta.shape[1] != robot.n_joints:
@@ -145,7 +155,9 @@ class BalanceEnv(gym.Env):
         self.push_config = PushConfig.coerce(pushes)
         self.world = WorldConfig.coerce(world)
         self.reward = Reward(robot, reward_weights)
-        self.layout = ObservationLayout(robot)
+        self.layout = ObservationLayout(robot, observation_extras, self.action.space.shape[0])
+        self.observation_extras = self.layout.extras
+        self._last_action = np.zeros(self.action.space.shape[0])
         self.observation_structure: dict[str, slice] = self.layout.structure
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise BalanceEnvValueError(f"unknown render_mode {render_mode!r}; "
@@ -263,6 +275,7 @@ class BalanceEnv(gym.Env):
         self._fallen = False
         self._ended = False
         self._warned_ended = False
+        self._last_action[:] = 0.0
         if self.render_mode == "human":
             self.render()
         info = self._info(meas, unstable=False)
@@ -300,6 +313,7 @@ class BalanceEnv(gym.Env):
                             "being stepped, but call reset() to start a new episode")
             self._warned_ended = True
         a = self._check_action(action)
+        self._last_action[:] = a
         kwargs = self.action.apply(self.controller, a)
         status = self.rollout.advance(self.n_sub, **kwargs)
         meas, fell, unstable = status.meas, status.fell, status.unstable
@@ -358,7 +372,7 @@ class BalanceEnv(gym.Env):
         return noisy_measurement(meas, self.world, self._rng_noise)
 
     def _observation(self, meas) -> np.ndarray:
-        return self.layout.observe(self.sim, self.pattern, meas, self.rollout.last_record)
+        return self.layout.observe(self.sim, self.pattern, meas, self.rollout.last_record, self._last_action)
 
     def _info(self, meas, unstable: bool) -> dict:
         info: dict[str, Any] = {

@@ -57,7 +57,7 @@ from .robot_spec import RobotSpec
 from .sensing import SensingConfig
 from .sensors import Measurement
 
-__all__ = ["CONTACT_MODES", "RECOMMENDED_CONTACT", "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample",
+__all__ = ["CONTACT_MODES", "RECOMMENDED_CONTACT", "REALISTIC_WORLD", "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample",
            "build_model", "world_model", "noisy_measurement", "floor_gravity"]
 
 HOAP_JOINT_SPEED_LIMIT = 5.0
@@ -81,6 +81,18 @@ of four 0.9 N·s pushes it falls once (spinning 42° about the vertical) where t
 creeping feet survive all (one push is no evidence either way).  Not the default: the
 nominal model's contact stays as it is (``"model"``), so that the nominal world is
 unchanged; suites that want realism name it."""
+
+REALISTIC_WORLD = {"contact": RECOMMENDED_CONTACT, "sensing": {"mode": "estimated"}}
+"""The default world of the ``-v2`` ids (a :class:`WorldConfig` dict): the nominal robot,
+the contact chosen against creep (:data:`RECOMMENDED_CONTACT`), and the COG **estimated**
+through the controller's nominal model from the measured joint angles and IMU, as a real
+robot has it (:mod:`balance_env.sensing`), not the simulator's true COG.  Why estimated:
+an oracle COG is what no robot has, and it hides exactly the model errors the paper's
+method is meant for (a COM offset moves the true COG but not the estimate); on the
+nominal robot the two agree, so nothing is lost where the model is right.  No sensor
+noise or delay by default: their sizes are robot-specific; add them with ``sensing=``.
+A user's ``world=`` replaces this dict as a whole (Gymnasium keyword semantics); keep it
+with ``world={**REALISTIC_WORLD, "mass_scale": 0.1}``."""
 
 _DIST = ("kp_scale", "kv_scale", "kp", "kv", "torque_limit", "joint_speed_limit", "slope_deg",
          "slope_direction_deg", "tilt_rate_deg_s", "tilt_max_deg", "tilt_direction_deg")

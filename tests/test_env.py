@@ -14,11 +14,12 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import balance_env
 from balance_env.controllers import make_controller
 from balance_env.env import ACTION_MODES, BalanceEnv
+from balance_env.observations import OBSERVATION_EXTRAS
 from balance_env.pattern import standing_pattern
 from balance_env.rollout import Rollout
 from balance_env.sim import Push, Simulation
 
-STAND = "balance_env:balance_env/HOAP1Stand-v1"
+STAND = "balance_env:balance_env/HOAP1Stand-v2"
 BALANCER_MODES = [m for m in ACTION_MODES if m != "joint_residual"]
 
 
@@ -35,7 +36,7 @@ def _rollout(env, actions, seed=0):
     return np.array(out), infos
 
 
-WALK = "balance_env:balance_env/HOAP1Walk-v1"
+WALK = "balance_env:balance_env/HOAP1Walk-v2"
 
 
 @pytest.mark.parametrize("env_id", [STAND, WALK])
@@ -421,14 +422,43 @@ def test_bad_world_reset_options_are_refused(options, match):
         BalanceEnv(pushes=None).reset(seed=0, options=options)
 
 
-def test_version_1_ids_are_registered_next_to_version_0():
-    assert balance_env.ENV_VERSION == 1
-    assert balance_env.STAND_ID.endswith("-v1") and balance_env.WALK_ID.endswith("-v1")
-    for old, new in ((balance_env.STAND_ID_V0, balance_env.STAND_ID), (balance_env.WALK_ID_V0, balance_env.WALK_ID)):
-        a, b = gym.spec(old), gym.spec(new)
-        assert a.kwargs == b.kwargs and a.max_episode_steps == b.max_episode_steps
+def test_version_2_ids_are_registered_next_to_versions_1_and_0():
+    assert balance_env.ENV_VERSION == 2
+    assert balance_env.STAND_ID.endswith("-v2") and balance_env.WALK_ID.endswith("-v2")
+    pairs = ((balance_env.STAND_ID_V0, balance_env.STAND_ID_V1, balance_env.STAND_ID),
+             (balance_env.WALK_ID_V0, balance_env.WALK_ID_V1, balance_env.WALK_ID))
+    for v0, v1, v2 in pairs:
+        a, b, c = gym.spec(v0), gym.spec(v1), gym.spec(v2)
+        assert a.kwargs == b.kwargs and a.max_episode_steps == b.max_episode_steps == c.max_episode_steps
+        # v2 = v1 plus the realistic world and the observation extras, nothing else
+        assert c.kwargs == {**b.kwargs, "world": balance_env.REALISTIC_WORLD, "observation_extras": "all"}
     env = gym.make(balance_env.STAND_ID)
-    assert env.spec.id == "balance_env/HOAP1Stand-v1" and env.spec.version == 1
+    assert env.spec.id == "balance_env/HOAP1Stand-v2" and env.spec.version == 2
+    _, info = env.reset(seed=0)
+    assert info["world"]["contact"] == "elliptic_noslip" and info["world"]["sensing"]["mode"] == "estimated"
+    assert env.unwrapped.observation_extras == OBSERVATION_EXTRAS
+    old = gym.make(balance_env.STAND_ID_V1)
+    _, info = old.reset(seed=0)
+    assert info["world"]["contact"] == "model" and info["world"]["sensing"] is None
+    assert old.observation_space.shape[0] + 3 + 4 + 3 + 3 == env.observation_space.shape[0]
+
+
+def test_v2_default_world_senses_through_the_nominal_model(spec):
+    """On the v2 default world the controller's COG is the nominal-model estimate: on a
+    robot whose trunk COM is 20 mm off, the env's measured COG is the nominal one, not
+    the truth (oracle sensing, v1, reads the truth)."""
+    off = [0.02, 0.0, 0.0]
+    coms = {}
+    for env_id in (balance_env.STAND_ID, balance_env.STAND_ID_V1):
+        env = gym.make(env_id, pushes=None)
+        _, info = env.reset(seed=0, options={"trunk_com_offset": off})
+        true = env.unwrapped.data.subtree_com[spec.root_body_id].copy()
+        coms[env_id] = (info["com"], true)
+    est, true = coms[balance_env.STAND_ID]
+    orc, true1 = coms[balance_env.STAND_ID_V1]
+    assert np.allclose(orc, true1, atol=1e-12)
+    m_trunk = spec.template.body_mass[spec.trunk_body_id]
+    assert abs((true - est)[0] - 0.02 * m_trunk / spec.total_mass) < 1e-5
 
 
 def test_checkers_pass_on_a_fully_perturbed_world():
@@ -439,3 +469,97 @@ def test_checkers_pass_on_a_fully_perturbed_world():
         warnings.simplefilter("always")
         check_env(env, skip_render_check=True)  # includes: same seed, same observation
     assert [str(w.message) for w in caught] == []
+
+
+@pytest.mark.parametrize("mode", ["joint_offset", "residual_joint_offset"])
+def test_joint_offsets_are_bounded_and_act_on_the_servos_only(mode):
+    """Extreme actions: the servo targets are the balancer's ʳᵉᶠθ plus at most
+    ``joint_offset_scale`` per joint, inside the joint limits; the balancer's own ʳᵉᶠθ
+    is not shifted by the offset (it keeps running as without it), and an extreme
+    constant action changes the motion."""
+    env = BalanceEnv(action_mode=mode, pushes=None, joint_offset_scale=0.05)
+    env.reset(seed=0)
+    spec = env.spec_robot
+    rng = np.random.default_rng(1)
+    n = spec.n_joints
+    moved = False
+    for k in range(60):
+        a = rng.choice([-1.0, 1.0], size=env.action_space.shape)
+        _, _, term, _, _ = env.step(a)
+        theta_bal = env.controller.theta_ref
+        target = env.rollout.last_theta
+        offset = a[-n:] * 0.05
+        assert np.all(target >= spec.lower - 1e-12) and np.all(target <= spec.upper + 1e-12)
+        assert np.allclose(target, np.clip(theta_bal + offset, spec.lower, spec.upper), atol=0, rtol=0)
+        moved |= np.max(np.abs(target - theta_bal)) > 0.049
+        if term:
+            break
+    assert moved
+
+
+def test_joint_offset_changes_only_the_targets_not_the_balancer_state(spec):
+    """With the same measured trajectory a balancer's state does not depend on the
+    offset: one tick from the same state, with and without an offset, leaves the same
+    ʳᵉᶠθ inside the balancer and targets that differ by exactly the offset."""
+    sim = Simulation(spec)
+    pat = standing_pattern(spec)
+    out = []
+    for off in (None, np.full(spec.n_joints, 0.03)):
+        ctrl = make_controller("cog_jacobian", spec)
+        ro = Rollout(Simulation(spec), ctrl, pat)
+        meas = ro.reset()
+        theta, _ = ctrl.step(meas, pat.sample(0), pat.sample(1), theta_offset=off)
+        out.append((theta.copy(), ctrl.theta_ref.copy()))
+    assert np.array_equal(out[0][1], out[1][1])
+    assert np.allclose(out[1][0] - out[0][0], 0.03, atol=1e-15)
+    del sim
+
+
+def test_observation_extras():
+    env = BalanceEnv(action_mode="residual", pushes=None, observation_extras="all")
+    obs, _ = env.reset(seed=0)
+    s = env.observation_structure
+    assert list(s)[-4:] == list(OBSERVATION_EXTRAS) and s["last_action"].stop == env.observation_space.shape[0]
+    assert np.all(obs[s["last_action"]] == 0.0)
+    # standing still on the pattern's soles, the sole-frame and world-frame COG errors agree
+    assert np.allclose(obs[s["com_sole"]], obs[s["com_error"]], atol=1e-4)
+    assert np.max(np.abs(obs[s["sole_tilt"]])) < 1e-2
+    a = np.array([0.5, -0.25, 1.0], np.float32)
+    obs, *_ = env.step(a)
+    assert np.array_equal(obs[s["last_action"]], a)
+    # the residual shows in the balancer's COG displacement, in units of one residual
+    # step: horizontally about a itself; vertically phase 1's stiff height feedback has
+    # already taken back part of it within the 10 ticks
+    d = obs[s["cog_dx"]] - _cog_dx_without(a)
+    assert np.allclose(d[:2], a[:2], atol=0.05) and 0.5 < d[2] < 1.0
+    # tip the robot forward about its toes: the sole pitches, the sole-frame COG error
+    # stays where the world-frame one moves
+    env2 = BalanceEnv(action_mode="joint_residual", pushes=None, observation_extras=("sole_tilt", "com_sole"))
+    assert list(env2.observation_structure)[-2:] == ["com_sole", "sole_tilt"]
+    env2.reset(seed=0)
+    env2.push((2.6, 0.0, 0.0))
+    s2 = env2.observation_structure
+    tilt = []
+    for _ in range(25):
+        o, *_ = env2.step(np.zeros(env2.action_space.shape))
+        tilt.append(o[s2["sole_tilt"]][[1, 3]].copy())
+    tilt = np.array(tilt) * 0.1
+    assert np.max(np.abs(tilt)) > np.radians(2)  # the soles pitch as the statue tips
+    assert np.max(np.abs(o[s2["com_sole"]] - o[s2["com_error"]])) > 0.1  # > 5 mm apart
+
+
+def _cog_dx_without(a):
+    env = BalanceEnv(action_mode="residual", pushes=None, observation_extras="all")
+    env.reset(seed=0)
+    obs, *_ = env.step(np.zeros(3, np.float32))
+    return obs[env.observation_structure["cog_dx"]]
+
+
+@pytest.mark.parametrize("extras, exc, match", [
+    ("some", balance_env.BalanceEnvError, r"unknown observation_extras \['some'\]"),
+    (("com_sole", "com_sole"), balance_env.BalanceEnvError, "repeats"),
+    (3, balance_env.BalanceEnvError, "observation_extras must be"),
+])
+def test_bad_observation_extras(extras, exc, match):
+    with pytest.raises(exc, match=match):
+        BalanceEnv(observation_extras=extras)

@@ -1,7 +1,7 @@
 # PPO hyperparameters for the balance_env ids, in rl-baselines3-zoo's format.
 #
 # Entries: "<env id>" is the env's default action mode (residual) and is the entry
-# rl-zoo3 reads (python -m rl_zoo3.train --algo ppo --env balance_env/HOAP1Stand-v1
+# rl-zoo3 reads (python -m rl_zoo3.train --algo ppo --env balance_env/HOAP1Stand-v2
 # --gym-packages balance_env -conf agents/hyperparams/ppo.yml; installed, the folder is
 # balance_env.agents.hparams.HYPERPARAMS_DIR); the other
 # modes are "<env id>-<action mode>" (train.py --action-mode MODE).  train.py reads the
@@ -66,38 +66,62 @@ _anchors:
       ortho_init: true
 
 # ---------------------------------------------------------------- standing, pushes 0.25-1.0 J_cap
-balance_env/HOAP1Stand-v1: &stand_residual          # action mode residual (the default; rl-zoo3 reads this one)
+balance_env/HOAP1Stand-v2: &stand_residual          # action mode residual (the default; rl-zoo3 reads this one)
   <<: *ppo_method
-balance_env/HOAP1Stand-v1-gains: &stand_gains
+balance_env/HOAP1Stand-v2-gains: &stand_gains
   <<: *ppo_method
-balance_env/HOAP1Stand-v1-weights: &stand_weights
+balance_env/HOAP1Stand-v2-weights: &stand_weights
   <<: *ppo_method
-balance_env/HOAP1Stand-v1-gains_weights: &stand_gains_weights
+balance_env/HOAP1Stand-v2-gains_weights: &stand_gains_weights
   <<: *ppo_method
   n_timesteps: 1500000              # 26-dimensional action
-balance_env/HOAP1Stand-v1-joint_residual: &stand_joint_residual
+balance_env/HOAP1Stand-v2-joint_offset: &stand_joint_offset      # n joint offsets on top of the balancer
+  <<: *ppo_method
+  n_timesteps: 2000000
+balance_env/HOAP1Stand-v2-residual_joint_offset: &stand_residual_joint_offset
+  <<: *ppo_method
+  n_timesteps: 2000000
+balance_env/HOAP1Stand-v2-joint_residual: &stand_joint_residual
   <<: *ppo_pure_rl
 
 # ---------------------------------------------------------------- walking, pushes 0.1-0.4 J_cap
-balance_env/HOAP1Walk-v1: &walk_residual           # action mode residual (the default; rl-zoo3 reads this one)
+balance_env/HOAP1Walk-v2: &walk_residual           # action mode residual (the default; rl-zoo3 reads this one)
   <<: *ppo_method
   n_timesteps: 2000000
-balance_env/HOAP1Walk-v1-gains: &walk_gains
+balance_env/HOAP1Walk-v2-gains: &walk_gains
   <<: *ppo_method
   n_timesteps: 2000000
-balance_env/HOAP1Walk-v1-weights: &walk_weights
+balance_env/HOAP1Walk-v2-weights: &walk_weights
   <<: *ppo_method
   n_timesteps: 2000000
-balance_env/HOAP1Walk-v1-gains_weights: &walk_gains_weights
+balance_env/HOAP1Walk-v2-gains_weights: &walk_gains_weights
   <<: *ppo_method
   n_timesteps: 3000000
-balance_env/HOAP1Walk-v1-joint_residual: &walk_joint_residual
+balance_env/HOAP1Walk-v2-joint_offset: &walk_joint_offset      # n joint offsets on top of the balancer
+  <<: *ppo_method
+  n_timesteps: 2000000
+balance_env/HOAP1Walk-v2-residual_joint_offset: &walk_residual_joint_offset
+  <<: *ppo_method
+  n_timesteps: 2000000
+balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual
   <<: *ppo_pure_rl
   n_timesteps: 5000000
 
-# ---------------------------------------------------------------- the first release's ids (-v0)
-# Same entries: -v0 and -v1 differ only in perturbed worlds (CHANGELOG.md); the bundled
-# agents were trained on -v0.
+# ---------------------------------------------------------------- the older ids (-v1, -v0)
+# Same entries (their action modes that exist there): the bundled first-release agents
+# were trained on -v0; -v1 and -v0 differ only in perturbed worlds, -v2 in the default
+# world and the observation extras (CHANGELOG.md).
+balance_env/HOAP1Stand-v1: *stand_residual
+balance_env/HOAP1Stand-v1-gains: *stand_gains
+balance_env/HOAP1Stand-v1-weights: *stand_weights
+balance_env/HOAP1Stand-v1-gains_weights: *stand_gains_weights
+balance_env/HOAP1Stand-v1-joint_residual: *stand_joint_residual
+balance_env/HOAP1Walk-v1: *walk_residual
+balance_env/HOAP1Walk-v1-gains: *walk_gains
+balance_env/HOAP1Walk-v1-weights: *walk_weights
+balance_env/HOAP1Walk-v1-gains_weights: *walk_gains_weights
+balance_env/HOAP1Walk-v1-joint_residual: *walk_joint_residual
+
 balance_env/HOAP1Stand-v0: *stand_residual
 balance_env/HOAP1Stand-v0-gains: *stand_gains
 balance_env/HOAP1Stand-v0-weights: *stand_weights

@@ -53,38 +53,62 @@ _anchors:
       net_arch: [256, 256]
 
 # ---------------------------------------------------------------- standing, pushes 0.25-1.0 J_cap
-balance_env/HOAP1Stand-v1: &stand_residual          # action mode residual (the default; rl-zoo3 reads this one)
+balance_env/HOAP1Stand-v2: &stand_residual          # action mode residual (the default; rl-zoo3 reads this one)
   <<: *sac_method
-balance_env/HOAP1Stand-v1-gains: &stand_gains
+balance_env/HOAP1Stand-v2-gains: &stand_gains
   <<: *sac_method
-balance_env/HOAP1Stand-v1-weights: &stand_weights
+balance_env/HOAP1Stand-v2-weights: &stand_weights
   <<: *sac_method
-balance_env/HOAP1Stand-v1-gains_weights: &stand_gains_weights
+balance_env/HOAP1Stand-v2-gains_weights: &stand_gains_weights
   <<: *sac_method
   n_timesteps: 750000
-balance_env/HOAP1Stand-v1-joint_residual: &stand_joint_residual
+balance_env/HOAP1Stand-v2-joint_offset: &stand_joint_offset      # n joint offsets on top of the balancer
+  <<: *sac_method
+  n_timesteps: 2000000
+balance_env/HOAP1Stand-v2-residual_joint_offset: &stand_residual_joint_offset
+  <<: *sac_method
+  n_timesteps: 2000000
+balance_env/HOAP1Stand-v2-joint_residual: &stand_joint_residual
   <<: *sac_pure_rl
 
 # ---------------------------------------------------------------- walking, pushes 0.1-0.4 J_cap
-balance_env/HOAP1Walk-v1: &walk_residual           # action mode residual (the default; rl-zoo3 reads this one)
+balance_env/HOAP1Walk-v2: &walk_residual           # action mode residual (the default; rl-zoo3 reads this one)
   <<: *sac_method
   n_timesteps: 1000000
-balance_env/HOAP1Walk-v1-gains: &walk_gains
+balance_env/HOAP1Walk-v2-gains: &walk_gains
   <<: *sac_method
   n_timesteps: 1000000
-balance_env/HOAP1Walk-v1-weights: &walk_weights
+balance_env/HOAP1Walk-v2-weights: &walk_weights
   <<: *sac_method
   n_timesteps: 1000000
-balance_env/HOAP1Walk-v1-gains_weights: &walk_gains_weights
+balance_env/HOAP1Walk-v2-gains_weights: &walk_gains_weights
   <<: *sac_method
   n_timesteps: 1500000
-balance_env/HOAP1Walk-v1-joint_residual: &walk_joint_residual
+balance_env/HOAP1Walk-v2-joint_offset: &walk_joint_offset      # n joint offsets on top of the balancer
+  <<: *sac_method
+  n_timesteps: 2000000
+balance_env/HOAP1Walk-v2-residual_joint_offset: &walk_residual_joint_offset
+  <<: *sac_method
+  n_timesteps: 2000000
+balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual
   <<: *sac_pure_rl
   n_timesteps: 3000000
 
-# ---------------------------------------------------------------- the first release's ids (-v0)
-# Same entries: -v0 and -v1 differ only in perturbed worlds (CHANGELOG.md); the bundled
-# agents were trained on -v0.
+# ---------------------------------------------------------------- the older ids (-v1, -v0)
+# Same entries (their action modes that exist there): the bundled first-release agents
+# were trained on -v0; -v1 and -v0 differ only in perturbed worlds, -v2 in the default
+# world and the observation extras (CHANGELOG.md).
+balance_env/HOAP1Stand-v1: *stand_residual
+balance_env/HOAP1Stand-v1-gains: *stand_gains
+balance_env/HOAP1Stand-v1-weights: *stand_weights
+balance_env/HOAP1Stand-v1-gains_weights: *stand_gains_weights
+balance_env/HOAP1Stand-v1-joint_residual: *stand_joint_residual
+balance_env/HOAP1Walk-v1: *walk_residual
+balance_env/HOAP1Walk-v1-gains: *walk_gains
+balance_env/HOAP1Walk-v1-weights: *walk_weights
+balance_env/HOAP1Walk-v1-gains_weights: *walk_gains_weights
+balance_env/HOAP1Walk-v1-joint_residual: *walk_joint_residual
+
 balance_env/HOAP1Stand-v0: *stand_residual
 balance_env/HOAP1Stand-v0-gains: *stand_gains
 balance_env/HOAP1Stand-v0-weights: *stand_weights
