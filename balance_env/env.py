@@ -55,6 +55,7 @@ from .options import finite_vector, positive_int, real
 from .pattern import Pattern
 from .patterns import PATTERNS, named_pattern
 from .pushes import PushConfig, PushGenerator, PushRecord, scripted_push
+from .randomization import WorldMixture, training_world
 from .render import EnvRenderer
 from .rewards import REWARD_TERMS, Reward
 from .robot import RobotSpec, hoap1
@@ -90,7 +91,12 @@ class BalanceEnv(gym.Env):
             length plus 1 s for walking, 10 s for standing.
         pushes: ``None`` (no random pushes), a :class:`PushConfig` or a dict of one.
         world: a :class:`WorldConfig` or a dict of its fields (default: the nominal world,
-            oracle sensing, no noise); a world is drawn from it at every reset.
+            oracle sensing, no noise; the ``-v2`` ids register
+            :data:`balance_env.world.REALISTIC_WORLD`), a mixture of them
+            (:class:`balance_env.randomization.WorldMixture`, a list of configs, or its
+            dict), or the name of a training distribution
+            (:data:`balance_env.randomization.TRAINING_WORLDS`); a world is drawn from
+            it at every reset.
         gain_range, weight_range: the log-scale spans of the gains / weights actions.
         residual_scale: metres per tick of COG displacement at ``|a| = 1``.
         joint_residual_scale: radians at ``|a| = 1`` in ``joint_residual`` mode.
@@ -153,7 +159,8 @@ class BalanceEnv(gym.Env):
                                 f"(at least one control period, {self.control_period:g} s)")
         self.episode_steps = int(round(episode_duration / self.control_period))
         self.push_config = PushConfig.coerce(pushes)
-        self.world = WorldConfig.coerce(world)
+        self.world: WorldConfig | WorldMixture = self._world_of(world)
+        self._world_cfg: WorldConfig = self.world if isinstance(self.world, WorldConfig) else self.world.components[0]
         self.reward = Reward(robot, reward_weights)
         self.layout = ObservationLayout(robot, observation_extras, self.action.space.shape[0])
         self.observation_extras = self.layout.extras
@@ -194,6 +201,14 @@ class BalanceEnv(gym.Env):
         if isinstance(pattern, Pattern):
             return "custom", pattern
         raise BalanceEnvTypeError(f"pattern must be 'stand', 'walk' or a Pattern, got {type(pattern).__name__}")
+
+    @staticmethod
+    def _world_of(world) -> WorldConfig | WorldMixture:
+        if isinstance(world, str):
+            return training_world(world)
+        if isinstance(world, (WorldMixture, list, tuple)) or (isinstance(world, dict) and "components" in world):
+            return WorldMixture.coerce(world)
+        return WorldConfig.coerce(world)
 
     @staticmethod
     def _controller_of(action: ActionMode, controller) -> str:
@@ -254,8 +269,10 @@ class BalanceEnv(gym.Env):
         if "world" in options:
             sample = options["world"]
         else:
-            sample = self.world.draw(spec, rng, mass_factors=options.get("mass_factors"),
-                                     trunk_com_offset=options.get("trunk_com_offset"))
+            if isinstance(self.world, WorldMixture):
+                self._world_cfg = self.world.choose(rng)
+            sample = self._world_cfg.draw(spec, rng, mass_factors=options.get("mass_factors"),
+                                          trunk_com_offset=options.get("trunk_com_offset"))
         self.world_sample = sample
         self._rng_noise = np.random.default_rng(rng.integers(2**63))
         self.sensor = None
@@ -369,7 +386,7 @@ class BalanceEnv(gym.Env):
     # ------------------------------------------------------------------ measurement
     def _measure(self, sim: Simulation) -> Measurement:
         meas = sim.measure() if self.sensor is None else self.sensor(sim)
-        return noisy_measurement(meas, self.world, self._rng_noise)
+        return noisy_measurement(meas, self._world_cfg, self._rng_noise)
 
     def _observation(self, meas) -> np.ndarray:
         return self.layout.observe(self.sim, self.pattern, meas, self.rollout.last_record, self._last_action)

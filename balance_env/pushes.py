@@ -44,6 +44,10 @@ class PushConfig:
             start) to the next push; ``low >= duration``.
         duration: seconds over which each impulse is spread (finite, > 0).
         height: push point above the trunk frame's origin (m, trunk frame).
+        max_pushes: at most this many pushes per episode (``None``: no limit).  One
+            push per episode at U[1, 2] s is how the benchmark's level suites push
+            (``{"interval": (1, 2), "max_pushes": 1}``), so every episode's outcome is
+            that push's.
     """
 
     magnitude: tuple[float, float] = (0.25, 1.0)
@@ -51,6 +55,7 @@ class PushConfig:
     interval: tuple[float, float] = (1.0, 2.0)
     duration: float = 0.05
     height: float = 0.0
+    max_pushes: int | None = None
 
     def __post_init__(self):
         if not isinstance(self.unit, str) or self.unit not in ("Ns", "jcap"):
@@ -65,6 +70,9 @@ class PushConfig:
                                        f"({duration:g} s), so that pushes never overlap; got {self.interval!r}")
         object.__setattr__(self, "interval", interval)
         object.__setattr__(self, "height", real(self.height, "push height", unit="m"))
+        m = self.max_pushes
+        if m is not None and (isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1):
+            raise BalanceEnvValueError(f"push max_pushes must be None or a positive integer, got {m!r}")
 
     @classmethod
     def coerce(cls, value) -> PushConfig | None:
@@ -143,12 +151,14 @@ class PushGenerator:
     def __init__(self, spec, pattern: Pattern, config: PushConfig, rng: np.random.Generator):
         self.spec, self.pattern, self.config, self.rng = spec, pattern, config, rng
         self.next_time = float(rng.uniform(*config.interval))
+        self.drawn = 0
 
     def due(self, t: float) -> list[tuple[Push, PushRecord]]:
         """The pushes that start at or before ``t`` and have not been drawn yet."""
         out = []
         c = self.config
-        while self.next_time <= t + 1e-12:
+        while self.next_time <= t + 1e-12 and (c.max_pushes is None or self.drawn < c.max_pushes):
+            self.drawn += 1
             direction = float(self.rng.uniform(0.0, 2.0 * np.pi))
             mag = float(self.rng.uniform(*c.magnitude))
             out.append(make_push(self.spec, self.pattern, self.next_time, mag, direction, c.unit,

@@ -136,6 +136,9 @@ class WorldConfig:
         com_offset: the trunk's COM is shifted by ``U(−c, c)`` (m) per axis.
         link_com_offset: every link's COM (trunk included) is shifted by ``U(−c, c)`` (m)
             per axis (drawn after ``com_offset``; both add).
+        trunk_com_shift: the trunk's COM is shifted by this much (m) horizontally in a
+            uniform direction (drawn last; adds to the other offsets): the model-error
+            suites' 25 mm trunk shift as a distribution (training worlds).
         kp_scale: servo stiffness multiplier (> 0; model: 2000 N m/rad on HOAP-1).
         kv_scale: servo damping multiplier (> 0); ``None`` follows ``kp_scale`` (kv/kp kept).
         kp, kv: absolute servo stiffness (N m/rad) / damping (N m s/rad), instead of the
@@ -157,6 +160,7 @@ class WorldConfig:
     mass_scale: float = 0.0
     com_offset: float = 0.0
     link_com_offset: float = 0.0
+    trunk_com_shift: float = 0.0
     kp_scale: Any = 1.0
     kv_scale: Any = None
     kp: Any = None
@@ -177,7 +181,7 @@ class WorldConfig:
     def __post_init__(self):
         s = object.__setattr__
         s(self, "mass_scale", real(self.mass_scale, "world.mass_scale", lo=0.0, hi=1.0, hi_open=True))
-        for name in ("com_offset", "link_com_offset", "com_noise", "zmp_noise", "joint_noise"):
+        for name in ("com_offset", "link_com_offset", "trunk_com_shift", "com_noise", "zmp_noise", "joint_noise"):
             s(self, name, real(getattr(self, name), f"world.{name}", lo=0.0,
                                unit="rad" if name == "joint_noise" else "m"))
         pos = {"lo": 0.0, "lo_open": True}
@@ -231,7 +235,7 @@ class WorldConfig:
         Draw order (a fixed value draws nothing): link masses (``nbody − 1`` uniforms,
         body 1 first), trunk COM offset (3), link COM offsets (``(nbody − 1) × 3``), then
         ``kp``, ``kv``, torque limit, speed limit, slope, slope direction, tilt rate,
-        tilt maximum, tilt direction.  ``mass_factors`` (``nbody`` positive numbers) and
+        tilt maximum, tilt direction, the direction of ``trunk_com_shift``.  ``mass_factors`` (``nbody`` positive numbers) and
         ``trunk_com_offset`` (3 numbers, m) replace the first two draws (the benchmark's
         fixed scenarios).  ``rng`` is needed only where something is drawn."""
         if rng is None and self._draws(mass_factors is None, trunk_com_offset is None):
@@ -270,18 +274,27 @@ class WorldConfig:
             kv_scale = _draw(self.kv_scale, rng)
         else:
             kv_scale = kp_scale
+        torque_limit, speed_limit = _draw(self.torque_limit, rng), _draw(self.joint_speed_limit, rng)
+        slope, slope_dir = _draw(self.slope_deg, rng), _draw(self.slope_direction_deg, rng)
+        tilt_rate, tilt_max = _draw(self.tilt_rate_deg_s, rng), _draw(self.tilt_max_deg, rng)
+        tilt_dir = _draw(self.tilt_direction_deg, rng)
+        if self.trunk_com_shift > 0:
+            phi = float(rng.uniform(0.0, 2 * np.pi))
+            offsets = np.zeros((nbody, 3)) if offsets is None else offsets
+            offsets[spec.trunk_body_id, :2] += self.trunk_com_shift * np.array([np.cos(phi), np.sin(phi)])
         return WorldSample(
             mass_factors=None if factors is None else tuple(float(f) for f in factors),
             com_offsets=None if offsets is None else tuple(tuple(float(x) for x in row) for row in offsets),
             kp_scale=kp_scale, kv_scale=kv_scale,
-            torque_limit=_draw(self.torque_limit, rng), joint_speed_limit=_draw(self.joint_speed_limit, rng),
-            slope_deg=_draw(self.slope_deg, rng), slope_direction_deg=_draw(self.slope_direction_deg, rng),
-            tilt_rate_deg_s=_draw(self.tilt_rate_deg_s, rng), tilt_max_deg=_draw(self.tilt_max_deg, rng),
-            tilt_direction_deg=_draw(self.tilt_direction_deg, rng),
+            torque_limit=torque_limit, joint_speed_limit=speed_limit,
+            slope_deg=slope, slope_direction_deg=slope_dir,
+            tilt_rate_deg_s=tilt_rate, tilt_max_deg=tilt_max,
+            tilt_direction_deg=tilt_dir,
             contact=self.contact, sensing=self.sensing)
 
     def _draws(self, masses: bool, trunk: bool) -> bool:
-        if (masses and self.mass_scale > 0) or (trunk and self.com_offset > 0) or self.link_com_offset > 0:
+        if ((masses and self.mass_scale > 0) or (trunk and self.com_offset > 0) or self.link_com_offset > 0
+                or self.trunk_com_shift > 0):
             return True
         return any(d is not None and d[0] != d[1] for d in (getattr(self, n) for n in _DIST))
 

@@ -78,11 +78,17 @@ balance_env/HOAP1Stand-v2-gains_weights: &stand_gains_weights
 balance_env/HOAP1Stand-v2-joint_offset: &stand_joint_offset      # n joint offsets on top of the balancer
   <<: *ppo_method
   n_timesteps: 2000000
+  env_kwargs: &stand_training_worlds   # issue 13: the suites' families (balance_env.randomization), one push
+    world: mixed
+    pushes: {magnitude: [0.5, 1.5], unit: jcap, interval: [1.0, 2.0], max_pushes: 1}
+    episode_duration: 5.0
 balance_env/HOAP1Stand-v2-residual_joint_offset: &stand_residual_joint_offset
   <<: *ppo_method
   n_timesteps: 2000000
+  env_kwargs: *stand_training_worlds
 balance_env/HOAP1Stand-v2-joint_residual: &stand_joint_residual
   <<: *ppo_pure_rl
+  env_kwargs: *stand_training_worlds
 
 # ---------------------------------------------------------------- walking, pushes 0.1-0.4 J_cap
 balance_env/HOAP1Walk-v2: &walk_residual           # action mode residual (the default; rl-zoo3 reads this one)
@@ -100,12 +106,17 @@ balance_env/HOAP1Walk-v2-gains_weights: &walk_gains_weights
 balance_env/HOAP1Walk-v2-joint_offset: &walk_joint_offset      # n joint offsets on top of the balancer
   <<: *ppo_method
   n_timesteps: 2000000
+  env_kwargs: &walk_training_worlds   # issue 13: the suites' families (balance_env.randomization), one push
+    world: mixed
+    pushes: {magnitude: [0.0, 2.0], unit: Ns, interval: [1.5, 8.5], max_pushes: 1}
 balance_env/HOAP1Walk-v2-residual_joint_offset: &walk_residual_joint_offset
   <<: *ppo_method
   n_timesteps: 2000000
+  env_kwargs: *walk_training_worlds
 balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual
   <<: *ppo_pure_rl
   n_timesteps: 5000000
+  env_kwargs: *walk_training_worlds
 
 # ---------------------------------------------------------------- the older ids (-v1, -v0)
 # Same entries (their action modes that exist there): the bundled first-release agents
@@ -115,20 +126,30 @@ balance_env/HOAP1Stand-v1: *stand_residual
 balance_env/HOAP1Stand-v1-gains: *stand_gains
 balance_env/HOAP1Stand-v1-weights: *stand_weights
 balance_env/HOAP1Stand-v1-gains_weights: *stand_gains_weights
-balance_env/HOAP1Stand-v1-joint_residual: *stand_joint_residual
+balance_env/HOAP1Stand-v1-joint_residual:
+  <<: *ppo_pure_rl
+
 balance_env/HOAP1Walk-v1: *walk_residual
 balance_env/HOAP1Walk-v1-gains: *walk_gains
 balance_env/HOAP1Walk-v1-weights: *walk_weights
 balance_env/HOAP1Walk-v1-gains_weights: *walk_gains_weights
-balance_env/HOAP1Walk-v1-joint_residual: *walk_joint_residual
+balance_env/HOAP1Walk-v1-joint_residual:
+  <<: *ppo_pure_rl
+  n_timesteps: 5000000
+
 
 balance_env/HOAP1Stand-v0: *stand_residual
 balance_env/HOAP1Stand-v0-gains: *stand_gains
 balance_env/HOAP1Stand-v0-weights: *stand_weights
 balance_env/HOAP1Stand-v0-gains_weights: *stand_gains_weights
-balance_env/HOAP1Stand-v0-joint_residual: *stand_joint_residual
+balance_env/HOAP1Stand-v0-joint_residual:
+  <<: *ppo_pure_rl
+
 balance_env/HOAP1Walk-v0: *walk_residual
 balance_env/HOAP1Walk-v0-gains: *walk_gains
 balance_env/HOAP1Walk-v0-weights: *walk_weights
 balance_env/HOAP1Walk-v0-gains_weights: *walk_gains_weights
-balance_env/HOAP1Walk-v0-joint_residual: *walk_joint_residual
+balance_env/HOAP1Walk-v0-joint_residual:
+  <<: *ppo_pure_rl
+  n_timesteps: 5000000
+
