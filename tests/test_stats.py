@@ -112,3 +112,51 @@ def test_summarize_pairs_every_controller_with_the_reference():
     assert other["controllers"]["cog_jacobian"]["paired"]["pooled"]["c"] == 8
     assert "paired" not in summarize(_records({"open_loop": falls["open_loop"]}, levels), "h")["controllers"][
         "open_loop"]
+
+
+def test_seed_aggregate_mean_interval_and_p():
+    from balance_env.benchmark.stats import seed_aggregate
+    ref = np.array([True] * 20 + [False] * 20)
+    # three seeds, each survives 10, 12, 14 of the reference's 20 falls and adds 0, 1, 0 falls
+    seeds = []
+    for k, extra in ((10, 0), (12, 1), (14, 0)):
+        x = ref.copy()
+        x[:k] = False
+        x[20:20 + extra] = True
+        seeds.append(x)
+    out = seed_aggregate(seeds, ref, resamples=2000, seed=0)
+    assert out["seeds"] == 3 and out["n"] == 40
+    assert out["per_seed"][0] == {"delta": -10 / 40, "b": 0, "c": 10, "p": pytest.approx(2 * 0.5 ** 10)}
+    assert out["delta"] == pytest.approx(np.mean([-10 / 40, -11 / 40, -14 / 40]))
+    lo, hi = out["ci95"]
+    assert lo < out["delta"] < hi < 0 and out["p"] == pytest.approx(1 / 2000)
+    assert seed_aggregate(seeds, ref, resamples=2000, seed=0) == out  # seeded: reproducible
+    # seeds that disagree (one much better, one much worse) leave zero inside the interval
+    worse = ref.copy()
+    worse[20:34] = True
+    mixed = seed_aggregate([seeds[2], worse, ref.copy()], ref, resamples=2000, seed=0)
+    assert mixed["ci95"][0] < 0 < mixed["ci95"][1] and mixed["p"] > 0.05
+
+
+def test_seed_aggregate_rejects_bad_shapes():
+    from balance_env.benchmark.stats import seed_aggregate
+    with pytest.raises(BalanceEnvValueError, match="falls_by_seed must be"):
+        seed_aggregate([True, False], [True, False])
+    with pytest.raises(BalanceEnvValueError, match="falls_by_seed must be"):
+        seed_aggregate([[True, False]], [True, False, True])
+
+
+def test_summaries_aggregate_the_seeds_of_a_configuration():
+    from balance_env.benchmark.stats import seed_groups, summarize
+    assert seed_groups(["a_seed0", "a_seed1", "a_seed10", "b_seed0", "cog_jacobian"]) == {
+        "a": ["a_seed0", "a_seed1", "a_seed10"]}
+    recs = []
+    for i in range(6):
+        recs.append({"controller": "cog_jacobian", "index": i, "fallen": i < 4, "level": 1.0,
+                     "scenario_hash": "h", "pushes": [], "max_com_error": 0.0})
+        for k in range(2):
+            recs.append({"controller": f"ppo:x_seed{k}", "index": i, "fallen": i < 1 + k, "level": 1.0,
+                         "scenario_hash": "h", "pushes": [], "max_com_error": 0.0})
+    out = summarize(recs, "h", resamples=500)
+    g = out["seed_groups"]["ppo:x"]
+    assert g["members"] == ["ppo:x_seed0", "ppo:x_seed1"] and g["delta"] == pytest.approx((-3 / 6 - 2 / 6) / 2)

@@ -30,6 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from ..controllers import CONTROLLERS, make_controller
@@ -256,7 +257,9 @@ def _run_env(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], on_ch
         agent, env_kwargs = None, {"action_mode": "joint_residual"}
     else:
         agent = _load_agent(name, action_mode, agent_env_kwargs)
-        env_kwargs = dict(agent.env_kwargs)
+        # the id's registered arguments first (e.g. the -v2 ids' observation extras), then the run's
+        registered = dict(gym.spec(agent.env_id).kwargs) if agent.env_id in gym.registry else {}
+        env_kwargs = {**registered, **agent.env_kwargs}
         env_kwargs["action_mode"] = agent.action_mode
         period = env_kwargs.get("control_period", CHECK_PERIOD * 0.001)
         if abs(period - CHECK_PERIOD * 0.001) > 1e-12:

@@ -22,6 +22,7 @@ only the reference falls; p = the two-sided binomial test of b in b + c at 1/2
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -31,7 +32,7 @@ from ..errors import BalanceEnvValueError
 
 __all__ = [
     "DEFAULT_REFERENCE", "BOOTSTRAP_RESAMPLES", "wilson_interval", "critical_level", "mcnemar_p",
-    "paired_difference", "summarize",
+    "paired_difference", "seed_aggregate", "seed_groups", "summarize",
 ]
 
 #: The controller every other one is compared with, unless told otherwise.
@@ -121,6 +122,58 @@ def paired_difference(falls: Any, reference_falls: Any, strata: Any = None, *,
     return out
 
 
+def seed_aggregate(falls_by_seed: Any, reference_falls: Any, strata: Any = None, *,
+                   resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0, confidence: float = 0.95) -> dict:
+    """The paired comparison of a *configuration* trained with several seeds with a
+    reference, on the same scenarios.
+
+    ``falls_by_seed``: (S, n) booleans, one row per training seed, scenarios in the
+    reference's order.  Returns ``seeds`` (S), ``n``, ``delta`` (the mean over seeds of
+    each seed's fall rate minus the reference's), ``per_seed`` (each seed's delta and
+    McNemar ``p``), ``ci95`` (a two-level percentile bootstrap: the seeds resampled with
+    replacement, and the scenarios, within ``strata``, resampled once per replicate and
+    shared by every seed, since all seeds ran the same scenarios) and ``p`` (two-sided
+    bootstrap p of ``delta = 0``: twice the smaller tail share of the replicates,
+    at least ``1 / resamples``).  Variation between seeds widens the interval, so a
+    configuration whose seeds disagree is not called better on its best seed."""
+    x = np.asarray(falls_by_seed, dtype=bool)
+    y = np.asarray(reference_falls, dtype=bool)
+    if x.ndim != 2 or x.shape[1] != y.shape[0] or y.ndim != 1 or x.shape[0] < 1:
+        raise BalanceEnvValueError(f"falls_by_seed must be (seeds, scenarios) and reference_falls (scenarios,), "
+                                   f"got shapes {x.shape} and {y.shape}")
+    if not (isinstance(resamples, int) and resamples >= 1):
+        raise BalanceEnvValueError(f"resamples must be a positive integer, got {resamples!r}")
+    n_seeds, n = x.shape
+    per_seed = [paired_difference(row, y, strata, resamples=1, seed=seed) for row in x]
+    out: dict[str, Any] = {"seeds": int(n_seeds), "n": int(n),
+                           "delta": float(np.mean([e["delta"] for e in per_seed])) if n else 0.0,
+                           "per_seed": [{"delta": e["delta"], "b": e["b"], "c": e["c"], "p": e["p"]}
+                                        for e in per_seed]}
+    if n == 0:
+        out.update(ci95=[0.0, 0.0], p=1.0)
+        return out
+    d = x.astype(np.int64) - y.astype(np.int64)[None, :]
+    labels = np.zeros(n, dtype=np.int64) if strata is None else np.unique(np.asarray(strata), return_inverse=True)[1]
+    if labels.shape != (n,):
+        raise BalanceEnvValueError(f"strata must give one label per scenario ({n}), got shape {labels.shape}")
+    groups = [np.flatnonzero(labels == g) for g in range(int(labels.max()) + 1)]
+    rng = np.random.default_rng(int(seed))
+    means = np.empty(resamples)
+    for start in range(0, resamples, _CHUNK):
+        m = min(_CHUNK, resamples - start)
+        pick_seeds = rng.integers(0, n_seeds, size=(m, n_seeds))
+        cols = np.concatenate([g[rng.integers(0, g.size, size=(m, g.size))] for g in groups], axis=1)  # (m, n)
+        # replicate r: mean over its resampled seeds of the mean over its resampled scenarios
+        per = d[pick_seeds[:, :, None], cols[:, None, :]].mean(axis=2)  # (m, n_seeds)
+        means[start:start + m] = per.mean(axis=1)
+    alpha = (1.0 - confidence) / 2
+    lo, hi = np.quantile(means, [alpha, 1.0 - alpha])
+    tail = min(float(np.mean(means <= 0.0)), float(np.mean(means >= 0.0)))
+    out["ci95"] = [float(lo), float(hi)]
+    out["p"] = float(min(1.0, max(2.0 * tail, 1.0 / resamples)))
+    return out
+
+
 def _paired_entry(recs: list[dict], ref: list[dict], resamples: int, seed: int) -> dict:
     """Per level and pooled paired comparison on the scenarios both controllers ran."""
     ref_by = {r["index"]: r for r in ref}
@@ -170,6 +223,30 @@ def _levels_entry(recs: list[dict]) -> dict:
     return entry
 
 
+_SEED_SUFFIX = re.compile(r"^(?P<base>.+)_seed(?P<seed>\d+)$")
+
+
+def seed_groups(controllers) -> dict[str, list[str]]:
+    """The controllers that are seeds of one configuration: names ending in
+    ``_seed<k>`` (e.g. ``ppo:walk_joint_offset_seed1``) grouped by the rest of the name,
+    for groups of at least two seeds."""
+    groups: dict[str, list[str]] = {}
+    for c in controllers:
+        m = _SEED_SUFFIX.match(c)
+        if m:
+            groups.setdefault(m["base"], []).append(c)
+    return {b: sorted(v, key=lambda c: int(_SEED_SUFFIX.match(c)["seed"])) for b, v in groups.items() if len(v) >= 2}
+
+
+def _seed_group_entry(members: list[list[dict]], ref: list[dict], resamples: int, seed: int) -> dict:
+    common = sorted(set.intersection(*({r["index"] for r in recs} for recs in members)) & {r["index"] for r in ref})
+    by = [{r["index"]: r for r in recs} for recs in members]
+    ref_by = {r["index"]: r for r in ref}
+    falls = [[b[i]["fallen"] for i in common] for b in by]
+    strata = [ref_by[i]["level"] if ref_by[i]["level"] is not None else -1.0 for i in common]
+    return seed_aggregate(falls, [ref_by[i]["fallen"] for i in common], strata, resamples=resamples, seed=seed)
+
+
 def summarize(records: list[dict], scenario_list_hash: str, reference: str | None = DEFAULT_REFERENCE, *,
               resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0) -> dict:
     """Fall rates with Wilson intervals per controller and level (and pooled), critical
@@ -201,4 +278,9 @@ def summarize(records: list[dict], scenario_list_hash: str, reference: str | Non
         for ctrl, recs in by_ctrl.items():
             if ctrl != reference:
                 out["controllers"][ctrl]["paired"] = _paired_entry(recs, ref, resamples, seed)
+        groups = seed_groups(by_ctrl)
+        if groups:
+            out["seed_groups"] = {base: {"members": names, **_seed_group_entry([by_ctrl[c] for c in names], ref,
+                                                                                resamples, seed)}
+                                  for base, names in groups.items()}
     return out
