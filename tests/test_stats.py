@@ -160,3 +160,19 @@ def test_summaries_aggregate_the_seeds_of_a_configuration():
     out = summarize(recs, "h", resamples=500)
     g = out["seed_groups"]["ppo:x"]
     assert g["members"] == ["ppo:x_seed0", "ppo:x_seed1"] and g["delta"] == pytest.approx((-3 / 6 - 2 / 6) / 2)
+
+
+def test_seed_groups_reach_the_tables():
+    from balance_env.benchmark.report import comparison_table, markdown_table
+    from balance_env.benchmark.stats import summarize
+    recs = []
+    for i in range(6):
+        recs.append({"controller": "cog_jacobian", "index": i, "fallen": i < 4, "level": None,
+                     "scenario_hash": "h", "pushes": [], "max_com_error": 0.0})
+        for k in range(3):
+            recs.append({"controller": f"ppo:x_seed{k}", "index": i, "fallen": i < 1, "level": None,
+                         "scenario_hash": "h", "pushes": [], "max_com_error": 0.0})
+    summary = summarize(recs, "h", resamples=200)
+    table = markdown_table(summary, "walk-model-error")
+    assert "ppo:x (3 seeds, mean) | 0.17 (n=6 × 3) | -0.50" in table
+    assert "ppo:x (seeds)" in comparison_table({"walk-model-error": summary})

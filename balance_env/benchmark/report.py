@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from .suites import level_unit
 
 __all__ = ["display_name", "markdown_table", "legend", "report", "comparison_table"]
@@ -95,6 +97,12 @@ def markdown_table(summary: dict, suite: str) -> str:
             crit = e.get("critical_level")
             cells.append("> max" if crit is None else f"{crit:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
+    for base, g in (summary.get("seed_groups") or {}).items():
+        rate = float(np.mean([ctrls[m]["pooled"]["fall_rate"] for m in g["members"]]))
+        cells = [f"{display_name(base)} ({g['seeds']} seeds, mean)", f"{rate:.2f} (n={g['n']} × {g['seeds']})",
+                 _delta(g), f"{_p(g['p'])} (bootstrap over seeds and scenarios)"]
+        cells += ["–"] * (len(head) - len(cells))
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -141,8 +149,9 @@ def comparison_table(summaries: dict[str, dict]) -> str:
     summaries = {s: v for s, v in summaries.items() if s != "envelope"}
     ctrls = list(dict.fromkeys(c for v in summaries.values() for c in v["controllers"]))
     names = _names(ctrls)
+    groups = list(dict.fromkeys(b for v in summaries.values() for b in (v.get("seed_groups") or {})))
     refs = sorted({v.get("reference") for v in summaries.values() if v.get("reference")})
-    head = ["suite", "sensing", *[names[c] for c in ctrls]]
+    head = ["suite", "sensing", *[names[c] for c in ctrls], *[f"{display_name(b)} (seeds)" for b in groups]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for suite, v in summaries.items():
         cells = [suite, _sensing(v)]
@@ -160,6 +169,14 @@ def comparison_table(summaries: dict[str, dict]) -> str:
             elif c == v.get("reference"):
                 cell += " (ref.)"
             cells.append(cell)
+        for b in groups:
+            g = (v.get("seed_groups") or {}).get(b)
+            if g is None:
+                cells.append("–")
+                continue
+            rate = float(np.mean([v["controllers"][m]["pooled"]["fall_rate"] for m in g["members"]]))
+            text = f"Δ {_delta(g)}, p {_p(g['p'])}"
+            cells.append(f"{rate:.2f} ({g['seeds']} seeds × n={g['n']}); " + (f"**{text}**" if g["p"] < 0.01 else text))
         lines.append("| " + " | ".join(cells) + " |")
     ref = ", ".join(refs) if refs else "none"
     return (f"Fall rate (n = scenarios) of every controller on every suite; Δ: the paired fall-rate difference "
