@@ -54,8 +54,11 @@ def _int(v, name: str, lo: int) -> int:
 class TrainingOptions:
     """How a run is trained and logged (not what is learnt): every ``eval_freq`` env steps
     ``eval_episodes`` episodes on the held-out eval env (0 = never), a checkpoint every
-    ``checkpoint_freq`` steps (0 = never), the torch device and intra-op threads, and the
-    TensorBoard folder (None: ``RUN/tensorboard``)."""
+    ``checkpoint_freq`` steps (0 = never), the torch device and intra-op threads, the
+    TensorBoard folder (None: ``RUN/tensorboard``), and the vector env of the training
+    envs (``vec_env``: ``auto`` = SubprocVecEnv when ``n_envs > 1``, else DummyVecEnv;
+    ``dummy``: all envs in the learner's process; ``subproc``: one process per env).  The
+    vector env changes the speed only: the same seeds give the same run either way."""
 
     eval_freq: int = 25_000
     eval_episodes: int = 5
@@ -63,6 +66,9 @@ class TrainingOptions:
     device: str = "cpu"
     torch_threads: int = 1
     tensorboard_log: str | None = None
+    vec_env: str = "auto"
+
+    VEC_ENVS = ("auto", "dummy", "subproc")
 
     @classmethod
     def from_dict(cls, d: dict | None, where: str = "training") -> TrainingOptions:
@@ -75,6 +81,8 @@ class TrainingOptions:
             _int(getattr(self, name), name.replace("_", "-"), lo)
         if not isinstance(self.device, str):
             raise ConfigError(f"device must be a string such as 'cpu' or 'cuda', got {self.device!r}")
+        if self.vec_env not in self.VEC_ENVS:
+            raise ConfigError(f"vec_env must be one of {', '.join(self.VEC_ENVS)}, got {self.vec_env!r}")
         if self.tensorboard_log is not None and not isinstance(self.tensorboard_log, str):
             raise ConfigError(f"tensorboard_log must be a folder name or null, got {self.tensorboard_log!r}")
 

@@ -125,8 +125,9 @@ class Experiment:
         norm = cfg.normalize()
         notes = self.notes
 
+        subproc = None if tr.vec_env == "auto" else tr.vec_env == "subproc"
         venv = make_vec_env(cfg.env_id, cfg.action_mode, cfg.env_kwargs, n_envs, monitor_dir=out / "monitor",
-                            prefix=f"train{tag}")
+                            prefix=f"train{tag}", subproc=subproc)
         venv.seed(cfg.seeds["train_envs"][0])
         self.venv = venv
         try:

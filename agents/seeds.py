@@ -13,8 +13,8 @@ import numpy as np
 
 from balance_env.errors import BalanceEnvValueError
 
-__all__ = ["TRAIN_SEED_BASE", "EVAL_SEED_BASE", "SEED_STRIDE", "MAX_SEED", "check_seed", "train_env_seed",
-           "eval_env_seed"]
+__all__ = ["TRAIN_SEED_BASE", "EVAL_SEED_BASE", "SEED_STRIDE", "MAX_SEED", "check_seed", "parse_seeds",
+           "train_env_seed", "eval_env_seed"]
 
 #: Training env ``rank`` of a run with ``--seed s`` is seeded ``TRAIN_SEED_BASE + s*1000 + rank``.
 TRAIN_SEED_BASE = 1_000_000
@@ -30,6 +30,29 @@ def check_seed(seed: int) -> int:
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= seed <= MAX_SEED:
         raise BalanceEnvValueError(f"seed must be an integer in [0, {MAX_SEED}], got {seed!r}")
     return int(seed)
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` -> ``[0, 1, 2]`` (the ``--seeds`` of a sweep): comma-separated integers in
+    ``[0, MAX_SEED]``, each once, at least one.  Anything else is a
+    :class:`BalanceEnvValueError` naming the bad entry and what is allowed."""
+    if not isinstance(text, str) or not text.strip():
+        raise BalanceEnvValueError(f"--seeds must be comma-separated integers in [0, {MAX_SEED}] (e.g. 0,1,2), "
+                                   f"got {text!r}")
+    out: list[int] = []
+    for part in text.split(","):
+        item = part.strip()
+        try:
+            value = int(item, 10)
+        except ValueError:
+            raise BalanceEnvValueError(f"--seeds {text!r}: {item!r} is not an integer; expected comma-separated "
+                                       f"integers in [0, {MAX_SEED}] (e.g. 0,1,2)") from None
+        if not 0 <= value <= MAX_SEED:
+            raise BalanceEnvValueError(f"--seeds {text!r}: seed {value} is outside [0, {MAX_SEED}]")
+        if value in out:
+            raise BalanceEnvValueError(f"--seeds {text!r}: seed {value} is given twice; each seed trains one run")
+        out.append(value)
+    return out
 
 
 def train_env_seed(seed: int, rank: int) -> int:

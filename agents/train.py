@@ -15,6 +15,15 @@ Examples:
   balance-train --algo ppo --env-kwargs '{"episode_duration": 0.5}' --timesteps 2048 --config-only
   balance-train --config runs/sac_gains/config.yml --out runs/sac_gains_rerun
   balance-train --resume runs/sac_gains/checkpoints/rl_model_100000_steps.zip
+  balance-train --algo ppo --seeds 0,1,2 --out runs/ppo_sweep                # one run per seed
+  balance-train --algo ppo --seeds 0,1,2 --backend ray --out runs/ppo_sweep  # each seed a Ray task
+  balance-train --resume runs/ppo_sweep          # skip finished seeds, continue the others
+
+Seed sweeps (--seeds): seed s trains exactly as --seed s would, into RUN/seed_<s>/; RUN/sweep.yml
+lists every seed's run folder, command line and final status.  --backend local runs the seeds
+one after the other in this process (--workers N: N at a time, each in its own process);
+--backend ray makes each seed a Ray task (ray.init(): --ray-address or RAY_ADDRESS, else a
+local Ray with --workers CPUs).
 
 Seeds: training env i of --seed s is seeded 1_000_000 + s*1000 + i, the held-out
 evaluation env 10_000_000 + s*1000 (reseeded before every evaluation); the benchmark's
@@ -33,6 +42,7 @@ import json
 import shlex
 import signal
 import sys
+import threading
 import warnings
 import zipfile
 from pathlib import Path
@@ -42,6 +52,7 @@ import yaml
 
 import balance_env
 
+from . import sweep as sweep_mod
 from .config import ConfigError, RunConfig, TrainingOptions, version_changes, versions
 from .experiment import Experiment
 from .files import CONFIG_NAME, atomic_write_text, dump_yaml, find_run_config, move_run_aside
@@ -56,14 +67,16 @@ from .hparams import (
     parse_key_values,
 )
 from .models import effective_hyperparams
-from .seeds import MAX_SEED
+from .seeds import MAX_SEED, parse_seeds
+from .sweep import BACKENDS
 
 __all__ = ["STAND_ID", "build_parser", "config_new", "config_rerun", "config_resume", "read_config",
            "checkpoint_timesteps", "default_out", "main"]
 
 STAND_ID = balance_env.STAND_ID  # the current standing id (HOAP1Stand-v1)
 _DEFAULTS = TrainingOptions()
-_TRAINING_FLAGS = ("eval_freq", "eval_episodes", "checkpoint_freq", "device", "torch_threads", "tensorboard_log")
+_TRAINING_FLAGS = ("eval_freq", "eval_episodes", "checkpoint_freq", "device", "torch_threads", "tensorboard_log",
+                   "vec_env")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,11 +91,14 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=None,
                    help=f"run seed s, 0..{MAX_SEED} (default 0): model generators seeded s, training envs "
                         f"1_000_000 + s*1000 + rank, eval env 10_000_000 + s*1000")
+    g.add_argument("--seeds", default=None, metavar="S1,S2,...",
+                   help="a seed sweep: one run per seed (comma-separated, each once), in RUN/seed_<s>/, with the "
+                        "manifest RUN/sweep.yml; excludes --seed")
     g.add_argument("--timesteps", type=int, default=None, metavar="N",
                    help="total env steps of the run (overrides the YAML's n_timesteps; with --resume: the total "
                         "to reach, counting the steps already done)")
     g.add_argument("--n-envs", type=int, default=None, metavar="N",
-                   help="parallel training envs (SubprocVecEnv when > 1, DummyVecEnv when 1; default: YAML)")
+                   help="parallel training envs (default: YAML; run as --vec-env says)")
     g.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
                    help="override YAML entries; values are YAML (e.g. n_steps=256 'policy_kwargs={net_arch: [64]}'); "
                         "policy_kwargs / env_kwargs dicts are merged into the YAML's")
@@ -111,9 +127,10 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_argument_group("runs")
     g.add_argument("--config", default=None, metavar="RUN/config.yml",
                    help="rerun a saved config exactly (options given explicitly still override it)")
-    g.add_argument("--resume", default=None, metavar="CHECKPOINT.zip",
+    g.add_argument("--resume", default=None, metavar="CHECKPOINT.zip|SWEEP",
                    help="continue a run from a checkpoint (or final/best model) in its run folder: step counter, "
-                        "optimiser state and VecNormalize statistics continue (SAC: replay buffer if saved)")
+                        "optimiser state and VecNormalize statistics continue (SAC: replay buffer if saved); a "
+                        "sweep folder (with sweep.yml): skip the finished seeds, continue the others")
     g.add_argument("--allow-version-change", action="store_true",
                    help="let --resume continue a run recorded with other versions of mujoco, numpy, numba, "
                         "scipy, torch, SB3 or gymnasium (refused by default: the numbers would mix releases)")
@@ -124,6 +141,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "RUN.replaced-<time>/ (nothing is deleted)")
     g.add_argument("--device", default=None, help="torch device (default cpu: the MLPs are small)")
     g.add_argument("--torch-threads", type=int, default=None, metavar="N", help="torch intra-op threads (default 1)")
+    g.add_argument("--vec-env", choices=TrainingOptions.VEC_ENVS, default=None,
+                   help="auto (default): SubprocVecEnv when --n-envs > 1, else DummyVecEnv; dummy: every env in "
+                        "this process (cheapest per step when the cores are shared); subproc: one process per env. "
+                        "Speed only: the same seed gives the same run")
+    g = p.add_argument_group("seed sweeps (--seeds, or --resume SWEEP)")
+    g.add_argument("--backend", choices=BACKENDS, default=None,
+                   help="local (default): the seeds in this process, or --workers at a time in their own processes; "
+                        "ray: each seed a Ray task")
+    g.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local: seeds trained at the same time (default 1: one after the other, in this process); "
+                        "ray: CPUs of a Ray started here (default: all)")
+    g.add_argument("--ray-address", default=None, metavar="ADDR",
+                   help="the Ray cluster to join (default: RAY_ADDRESS, else a local Ray)")
     return p
 
 
@@ -318,12 +348,99 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def default_sweep_out(cfg: RunConfig, seeds: list[int]) -> Path:
+    env = cfg.env_id.split("/")[-1].lower().replace("hoap1", "").split("-v")[0]
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{cfg.algo}_{env}_{cfg.action_mode}_seeds{'-'.join(map(str, seeds))}_{stamp}"
+
+
+def _sweep_checks(args) -> None:
+    """Errors of the sweep options, before anything is read or built."""
+    sweep = args.seeds is not None or (args.resume is not None and sweep_mod.is_sweep_folder(args.resume))
+    if not sweep:
+        for opt in ("backend", "workers", "ray_address"):
+            if getattr(args, opt) is not None:
+                raise ConfigError(f"--{opt.replace('_', '-')} applies to seed sweeps only (--seeds, or --resume of a "
+                                  f"sweep folder)")
+        return
+    if args.seeds is not None:
+        if args.seed is not None:
+            raise ConfigError(f"--seed {args.seed} and --seeds {args.seeds} exclude each other: --seed trains one run, "
+                              f"--seeds one run per seed")
+        if args.resume is not None:
+            raise ConfigError("--seeds cannot be combined with --resume: resume a sweep with --resume SWEEP "
+                              "(its seeds are in SWEEP/sweep.yml)")
+    if args.workers is not None and (isinstance(args.workers, bool) or args.workers < 1):
+        raise ConfigError(f"--workers must be an integer >= 1, got {args.workers}")
+    if args.backend == "ray":
+        sweep_mod.check_ray()
+    elif args.ray_address is not None:
+        raise ConfigError("--ray-address needs --backend ray")
+
+
+def _validate_seed_argv(argv: list[str]) -> None:
+    """A seed's command line, checked as its run will check it (no file is written)."""
+    a = build_parser().parse_args(argv)
+    if a.resume:
+        config_resume(a, argv)
+    elif a.config:
+        config_rerun(a, argv)
+    else:
+        config_new(a, argv)
+
+
+def main_sweep(args, argv: list[str], parser) -> int:
+    """``--seeds`` (a new sweep) or ``--resume SWEEP`` (continue one)."""
+    backend = args.backend or "local"
+    workers = args.workers if args.workers is not None else 1
+    try:
+        if args.resume is not None:
+            sweep = Path(args.resume)
+            passthrough = sweep_mod.strip_options(argv, {**sweep_mod.SWEEP_OPTIONS, "--timesteps": True})
+            manifest, plan = sweep_mod.plan_resume(sweep, args.timesteps, passthrough)
+            manifest.setdefault("resumed", []).append({"command": _command(argv), "time": _now(),
+                                                       "backend": backend})
+            manifest["backend"], manifest["workers"] = backend, workers
+        else:
+            try:
+                seeds = parse_seeds(args.seeds)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from exc
+            first = copy.copy(args)
+            first.seed, first.seeds = seeds[0], None
+            cfg0 = config_rerun(first, argv) if args.config else config_new(first, argv)
+            sweep = Path(args.out) if args.out else default_sweep_out(cfg0, seeds)
+            if sweep_mod.is_sweep_folder(sweep) and not args.force:
+                raise ConfigError(f"{sweep} already holds a sweep ({sweep_mod.SWEEP_NAME}); continue it with --resume "
+                                  f"{sweep}, choose another --out, or pass --force")
+            plan = sweep_mod.plan_new(argv, seeds, sweep, args.force)
+            manifest = sweep_mod.new_manifest(argv, seeds, backend, workers)
+        for item in plan:
+            if item["action"] != "skip":
+                _validate_seed_argv(item["argv"])
+    except ConfigError as exc:
+        parser.error(str(exc))
+    if args.config_only:
+        sys.stdout.write(dump_yaml({**manifest, "seeds": plan}))
+        return 0
+    sweep.mkdir(parents=True, exist_ok=True)
+    print(f"sweep folder: {sweep}  (seeds {', '.join(str(it['seed']) for it in plan)}; backend {backend}, "
+          f"{workers} worker(s))", flush=True)
+    return sweep_mod.run_sweep(manifest, plan, sweep.resolve(), backend, workers, args.ray_address)
+
+
 # ---------------------------------------------------------------------------------- main
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (argparse exits 2 on a bad one)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        _sweep_checks(args)
+    except ConfigError as exc:
+        parser.error(str(exc))
+    if args.seeds is not None or (args.resume is not None and sweep_mod.is_sweep_folder(args.resume)):
+        return main_sweep(args, argv, parser)
     try:
         if args.config and args.resume:
             raise ConfigError("--config and --resume exclude each other (a resume reads the run's own config)")
@@ -346,8 +463,9 @@ def main(argv: list[str] | None = None) -> int:
         progress = sys.stderr.isatty() if args.progress is None else args.progress
         # Ctrl-C and SIGTERM end training with a save, even when started from a shell that
         # ignores SIGINT for background jobs
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        signal.signal(signal.SIGTERM, _raise_interrupt)
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            signal.signal(signal.SIGTERM, _raise_interrupt)
         exp = Experiment(cfg, out, resume=args.resume, progress=progress, verbose=args.verbose).setup()
     except ConfigError as exc:
         parser.error(str(exc))

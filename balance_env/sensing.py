@@ -57,10 +57,11 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from ._jit import BoundViews
 from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .options import from_dict, real
 from .robot_spec import RobotSpec
-from .sensors import Measurement, _zmp_into
+from .sensors import Measurement, _copy_into, _estimate_into, _set_state, measure_index
 
 __all__ = ["SENSING_MODES", "OBSERVERS", "SensingConfig", "Sensor", "ZMPOffsetObserver", "make_sensor",
            "estimate_measurement"]
@@ -192,36 +193,38 @@ def estimate_measurement(spec: RobotSpec, data: mujoco.MjData, meas: Measurement
     (overwritten); ``qpos_rest``: the values of any other ``qpos`` entries (default the
     standing posture's).  The ZMP keeps its sensor forces (``meas.sole_force`` and the
     per-sensor readings in ``data.sensordata`` are the world's: copy them in first)."""
-    model = spec.nominal_model
-    qa, da = spec.free_qpos_adr, spec.free_dof_adr
-    data.qpos[:] = spec.stand_qpos if qpos_rest is None else qpos_rest
-    data.qpos[qa:qa + 3] = base_pos
-    data.qpos[qa + 3:qa + 7] = meas.trunk_quat
-    data.qpos[spec.qpos_adr] = meas.theta
-    data.qvel[:] = 0.0
-    data.qvel[da:da + 3] = base_linvel
-    data.qvel[da + 3:da + 6] = meas.trunk_angvel
-    data.qvel[spec.dof_adr] = meas.dtheta
+    return _estimate(spec, spec.nominal_model, _nominal_views(data), measure_index(spec), meas,
+                     np.asarray(base_pos, dtype=float), np.asarray(base_linvel, dtype=float),
+                     np.asarray(spec.stand_qpos if qpos_rest is None else qpos_rest, dtype=float))
+
+
+def _nominal_views(data: mujoco.MjData) -> tuple:
+    """The arrays of the nominal ``data`` that the estimate writes and reads (views)."""
+    return (data, data.qpos, data.qvel, data.subtree_com, data.subtree_linvel, data.sensordata, data.site_xpos,
+            data.site_xmat)
+
+
+def _estimate(spec: RobotSpec, model: mujoco.MjModel, views: tuple, ix, meas: Measurement, base_pos: np.ndarray,
+              base_linvel: np.ndarray, qpos_rest: np.ndarray) -> Measurement:
+    data, qpos, qvel, subtree_com, subtree_linvel, sensordata, site_xpos, site_xmat = views
+    qpos_adr, dof_adr, root, fsr_adr, fsr_sites, n_right, soles, quat_adr, angvel_adr = ix.args
+    _set_state(qpos, qvel, qpos_rest, base_pos, meas.trunk_quat, meas.theta, base_linvel, meas.trunk_angvel,
+               meas.dtheta, qpos_adr, dof_adr, quat_adr - 3, angvel_adr - 3)
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
     mujoco.mj_comVel(model, data)
     mujoco.mj_subtreeVel(model, data)
-    root = spec.root_body_id
-    adr, sites, n_right = spec.fsr_all
-    zmp, total = np.empty(3), np.empty(2)
-    _zmp_into(data.sensordata, data.site_xpos, adr, sites, n_right, zmp, total)
-    soles = list(spec.sole_site_ids)
-    return meas._replace(
-        com=data.subtree_com[root].copy(),
-        com_vel=data.subtree_linvel[root].copy(),
-        zmp=zmp,
-        sole_pos=data.site_xpos[soles].copy(),
-        sole_rot=data.site_xmat[soles].reshape(2, 3, 3).copy(),
-    )
+    buf = np.empty(35)
+    _estimate_into(buf, subtree_com, subtree_linvel, sensordata, site_xpos, site_xmat, root, fsr_adr, fsr_sites,
+                   n_right, soles)
+    return meas._replace(com=buf[0:3], com_vel=buf[3:6], zmp=buf[6:9], sole_pos=buf[11:17].reshape(2, 3),
+                         sole_rot=buf[17:35].reshape(2, 3, 3))
 
 
-class Sensor:
+class Sensor(BoundViews):
     """One episode's sensor: ``sensor(sim) -> Measurement`` (see :func:`make_sensor`)."""
+
+    _VIEWS = ("_views", "_world_views", "_world_data")
 
     def __init__(self, spec: RobotSpec, config: SensingConfig, rng: np.random.Generator | None = None):
         if config.noisy and rng is None:
@@ -233,7 +236,24 @@ class Sensor:
         self._data = mujoco.MjData(spec.nominal_model) if self._estimated else None
         self.observer = ZMPOffsetObserver(config.observer_tau) if config.observer == "zmp" else None
         self._min_force = 0.5 * spec.total_mass * 9.81
+        self._ix = measure_index(spec)
+        self._world_data = None
+        self._bind()
         self.reset()
+
+    def _bind(self) -> None:
+        """Views of the nominal data, made once (MjData's arrays never move)."""
+        self._views = _nominal_views(self._data) if self._data is not None else None
+        self._world_views = None
+        self._world_data = None
+
+    def _world(self, d: mujoco.MjData) -> tuple:
+        """Views of the world's data read by the estimate (made once per world data)."""
+        if self._world_data is not d:
+            qa, da = self.spec.free_qpos_adr, self.spec.free_dof_adr
+            self._world_views = (d.sensordata, d.qpos, d.qpos[qa:qa + 3], d.qvel[da:da + 3])
+            self._world_data = d
+        return self._world_views
 
     def reset(self) -> None:
         """Forget the past: the delay line and the observer (call at each episode start)."""
@@ -270,10 +290,10 @@ class Sensor:
         if n_gyro is not None:
             meas = meas._replace(trunk_angvel=meas.trunk_angvel + n_gyro)
         if self._estimated:
-            qa, da = self.spec.free_qpos_adr, self.spec.free_dof_adr
-            d = sim.data
-            self._data.sensordata[:] = d.sensordata
-            meas = estimate_measurement(self.spec, self._data, meas, d.qpos[qa:qa + 3], d.qvel[da:da + 3], d.qpos)
+            sensordata, qpos, base_pos, base_linvel = self._world(sim.data)
+            _copy_into(self._views[5], sensordata)
+            meas = _estimate(self.spec, self.spec.nominal_model, self._views, self._ix, meas, base_pos, base_linvel,
+                             qpos)
         if n_com is not None:
             meas = meas._replace(com=meas.com + n_com)
         if n_zmp is not None:

@@ -173,3 +173,49 @@ def _measure_index(spec: RobotSpec) -> MeasureIndex:
             np.asarray(spec.sole_site_ids, dtype=i64), qa + 3, da + 3)
     lay = _layout(spec.n_joints)
     return MeasureIndex(args, lay, lay["trunk_angvel"].stop)
+
+
+# ---------------------------------------------------------------- kernels of balance_env.sensing's estimate
+@njit
+def _set_state(qpos, qvel, qpos_rest, base_pos, quat, theta, base_linvel, angvel, dtheta, qpos_adr, dof_adr, qa, da):
+    """The nominal model's state from a measurement (:mod:`balance_env.sensing`'s
+    estimate): ``qpos`` = the rest values, then the base position, trunk orientation and
+    joint angles; ``qvel`` = 0, then the base linear velocity, trunk angular velocity and
+    joint velocities."""
+    for i in range(qpos.size):
+        qpos[i] = qpos_rest[i]
+    for j in range(3):
+        qpos[qa + j] = base_pos[j]
+    for j in range(4):
+        qpos[qa + 3 + j] = quat[j]
+    for j in range(qpos_adr.size):
+        qpos[qpos_adr[j]] = theta[j]
+    for i in range(qvel.size):
+        qvel[i] = 0.0
+    for j in range(3):
+        qvel[da + j] = base_linvel[j]
+        qvel[da + 3 + j] = angvel[j]
+    for j in range(dof_adr.size):
+        qvel[dof_adr[j]] = dtheta[j]
+
+
+@njit
+def _estimate_into(buf, subtree_com, subtree_linvel, sensordata, site_xpos, site_xmat, root, fsr_adr, fsr_sites,
+                   n_right, soles):
+    """``buf`` (35,) = COG (3), COG velocity (3), ZMP (3), force per sole (2), sole
+    positions (2 x 3), sole rotations (2 x 9), from the nominal data after its kinematics."""
+    for j in range(3):
+        buf[j] = subtree_com[root, j]
+        buf[3 + j] = subtree_linvel[root, j]
+    _zmp_into(sensordata, site_xpos, fsr_adr, fsr_sites, n_right, buf[6:9], buf[9:11])
+    for k in range(2):
+        for j in range(3):
+            buf[11 + 3 * k + j] = site_xpos[soles[k], j]
+        for j in range(9):
+            buf[17 + 9 * k + j] = site_xmat[soles[k], j]
+
+
+@njit
+def _copy_into(dst, src):
+    for i in range(src.size):
+        dst[i] = src[i]

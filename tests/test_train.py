@@ -278,7 +278,8 @@ def test_train_save_reload_in_fresh_process(algo, mode, tiny_run):
     cfg = yaml.safe_load((out / "config.yml").read_text())
     assert (cfg["algo"], cfg["env_id"], cfg["action_mode"], cfg["seed"], cfg["n_timesteps"]) == \
         (algo, STAND, mode, 0, steps)
-    assert cfg["env_kwargs"] == SHORT and cfg["seeds"]["train_envs"] == [TRAIN_SEED_BASE]
+    entry = hparams.load_hyperparams(algo, STAND, mode).get("env_kwargs") or {}  # e.g. the training worlds
+    assert cfg["env_kwargs"] == {**entry, **SHORT} and cfg["seeds"]["train_envs"] == [TRAIN_SEED_BASE]
     result = yaml.safe_load((out / "result.yml").read_text())
     assert result["status"] == "completed" and result["num_timesteps"] >= steps
 
@@ -557,7 +558,7 @@ def test_load_agent_without_config_needs_the_action_mode(saved_ppo, tmp_path):
     finally:
         env.close()
     wrong = load_agent(f"ppo:{bare}", action_mode="gains", env_id=STAND)
-    with pytest.raises(ValueError, match="action_space has shape"):
+    with pytest.raises(ValueError, match="(observation|action)_space has shape"):  # v2 observes the last action
         wrong.make_env()
     with pytest.raises(ValueError, match="conflicts with"):
         load_agent(f"ppo:{saved_ppo / 'final_model.zip'}", action_mode="gains")
@@ -680,3 +681,137 @@ def test_versions_recorded_and_resume_refuses_to_mix_them(tiny_run, tmp_path, ca
     cfg2, _ = train.config_resume(train.build_parser().parse_args(argv), argv)
     assert cfg2.resumed[-1]["version_changes"] == [f"mujoco 0.0.1 -> {mujoco.__version__}"]
     assert cfg2.versions["mujoco"] == mujoco.__version__
+
+
+# ---------------------------------------------------------------------------------- seed sweeps (issue 13)
+SWEEP_TINY = ["--algo", "ppo", "--action-mode", "residual", "--n-envs", "1", "--env-kwargs", json.dumps(SHORT),
+              "--hyperparams", "n_steps=256", "batch_size=128", "n_epochs=1", "policy_kwargs={net_arch: [32, 32]}",
+              "--eval-freq", "0", "--verbose", "0", "--no-progress"]
+
+
+def _policy(path: Path) -> dict:
+    with zipfile.ZipFile(path) as z:
+        return torch.load(io.BytesIO(z.read("policy.pth")))
+
+
+def _same_policy(a: Path, b: Path) -> bool:
+    pa, pb = _policy(a), _policy(b)
+    return pa.keys() == pb.keys() and all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seeds", "0,x"], "--seeds '0,x': 'x' is not an integer"),
+    (["--seeds", "0,1,0"], "seed 0 is given twice"),
+    (["--seeds", f"0,{MAX_SEED + 1}"], f"seed {MAX_SEED + 1} is outside [0, {MAX_SEED}]"),
+    (["--seeds", ""], "--seeds must be comma-separated integers"),
+    (["--seed", "1", "--seeds", "0,1"], "--seed 1 and --seeds 0,1 exclude each other"),
+    (["--seeds", "0,1", "--resume", "x.zip"], "--seeds cannot be combined with --resume"),
+    (["--backend", "ray"], "--backend applies to seed sweeps only"),
+    (["--workers", "2"], "--workers applies to seed sweeps only"),
+    (["--seeds", "0,1", "--workers", "0"], "--workers must be an integer >= 1, got 0"),
+    (["--seeds", "0,1", "--ray-address", "auto"], "--ray-address needs --backend ray"),
+])
+def test_sweep_cli_errors(argv, message, capsys):
+    err = cli_error([*argv, "--config-only"], capsys)
+    assert message in err, err
+
+
+def test_sweep_backend_ray_without_ray(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)  # "import ray" raises ImportError
+    err = cli_error(["--seeds", "0,1", "--backend", "ray", "--config-only"], capsys)
+    assert "--backend ray needs Ray, which is not installed" in err and "--backend local" in err
+
+
+def test_sweep_config_only_plans_one_run_per_seed(tmp_path, capsys):
+    rc = train.main([*SWEEP_TINY, "--timesteps", "2048", "--seeds", "3,1", "--out", str(tmp_path / "sw"),
+                     "--config-only"])
+    assert rc == 0
+    plan = yaml.safe_load(capsys.readouterr().out)
+    assert [s["seed"] for s in plan["seeds"]] == [3, 1] and plan["backend"] == "local"
+    for item in plan["seeds"]:
+        s, argv = item["seed"], item["argv"]
+        assert item["run"] == str((tmp_path / "sw" / f"seed_{s}").resolve())
+        assert argv[-4:] == ["--seed", str(s), "--out", item["run"]] and "--seeds" not in argv
+    assert not (tmp_path / "sw").exists()  # nothing written
+
+
+def test_seed_sweep_local_and_ray_give_the_same_policies(tmp_path):
+    """2 seeds x 2048 steps locally (in this process) and as Ray tasks on a local Ray."""
+    ray = pytest.importorskip("ray")
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    args = [*SWEEP_TINY, "--timesteps", "2048", "--checkpoint-freq", "1024", "--seeds", "0,1"]
+    assert train.main([*args, "--out", str(local)]) == 0
+    ray.init(num_cpus=2, include_dashboard=False)
+    try:
+        assert train.main([*args, "--out", str(remote), "--backend", "ray"]) == 0
+    finally:
+        ray.shutdown()
+    for sweep in (local, remote):
+        manifest = yaml.safe_load((sweep / "sweep.yml").read_text())
+        assert manifest["status"] == "completed" and manifest["num_timesteps"] == 2 * 2048
+        assert [(s["seed"], s["status"], s["num_timesteps"]) for s in manifest["seeds"]] == \
+            [(0, "completed", 2048), (1, "completed", 2048)]
+        for s in (0, 1):
+            run = sweep / f"seed_{s}"
+            assert manifest["seeds"][s]["run"] == str(run.resolve())
+            for name in ("config.yml", "result.yml", "final_model.zip", "vecnormalize.pkl",
+                         "checkpoints/rl_model_1024_steps.zip"):
+                assert (run / name).is_file(), (run, name)
+            cfg = yaml.safe_load((run / "config.yml").read_text())
+            assert cfg["seed"] == s and cfg["seeds"]["train_envs"] == [TRAIN_SEED_BASE + 1000 * s]
+    for s in (0, 1):
+        assert _same_policy(local / f"seed_{s}" / "final_model.zip", remote / f"seed_{s}" / "final_model.zip")
+        with open(local / f"seed_{s}" / "vecnormalize.pkl", "rb") as fa, \
+                open(remote / f"seed_{s}" / "vecnormalize.pkl", "rb") as fb:
+            assert np.array_equal(pickle.load(fa).obs_rms.mean, pickle.load(fb).obs_rms.mean)
+    assert not _same_policy(local / "seed_0" / "final_model.zip", local / "seed_1" / "final_model.zip")
+
+
+def test_sweep_resume_skips_finished_seeds_and_continues_the_others(tmp_path, capsys):
+    sweep = tmp_path / "sw"
+    args = [*SWEEP_TINY, "--timesteps", "512", "--checkpoint-freq", "256", "--seeds", "0,1,2", "--out", str(sweep)]
+    assert train.main(args) == 0
+    # a new sweep into the same folder is refused
+    assert "already holds a sweep" in cli_error(args, capsys)
+    done = (sweep / "seed_0" / "final_model.zip").read_bytes()
+    # seed 1 was killed after its 256-step checkpoint; seed 2 before it saved anything
+    run1 = sweep / "seed_1"
+    for name in ("final_model.zip", "vecnormalize.pkl", "result.yml", "checkpoints/rl_model_512_steps.zip",
+                 "checkpoints/rl_model_vecnormalize_512_steps.pkl"):
+        (run1 / name).unlink()
+    run2 = sweep / "seed_2"
+    for name in ("final_model.zip", "vecnormalize.pkl", "result.yml"):
+        (run2 / name).unlink()
+    shutil.rmtree(run2 / "checkpoints")
+    assert train.main(["--resume", str(sweep), "--verbose", "0", "--no-progress"]) == 0
+    manifest = yaml.safe_load((sweep / "sweep.yml").read_text())
+    by_seed = {s["seed"]: s for s in manifest["seeds"]}
+    assert [by_seed[s]["action"] for s in (0, 1, 2)] == ["skip", "resume", "train"]
+    assert all(by_seed[s]["status"] == "completed" and by_seed[s]["num_timesteps"] == 512 for s in (0, 1, 2))
+    assert manifest["num_timesteps"] == 3 * 512  # nothing counted twice
+    assert (sweep / "seed_0" / "final_model.zip").read_bytes() == done  # the finished seed was not retrained
+    cfg1 = yaml.safe_load((run1 / "config.yml").read_text())
+    assert cfg1["resumed"][-1]["at_timesteps"] == 256 and cfg1["resumed"][-1]["from"].endswith("rl_model_256_steps.zip")
+    result1 = yaml.safe_load((run1 / "result.yml").read_text())
+    assert (result1["start_timesteps"], result1["num_timesteps"]) == (256, 512)
+    assert list(tmp_path.glob("sw/seed_2.replaced-*"))  # the partial run of seed 2 was moved aside, not deleted
+    assert yaml.safe_load((run2 / "result.yml").read_text())["start_timesteps"] == 0
+    # everything done: a second resume trains nothing
+    assert train.main(["--resume", str(sweep), "--verbose", "0", "--no-progress"]) == 0
+    manifest = yaml.safe_load((sweep / "sweep.yml").read_text())
+    assert [s["action"] for s in manifest["seeds"]] == ["skip"] * 3 and len(manifest["resumed"]) == 2
+
+
+def test_vec_env_choice_changes_speed_only(tmp_path, capsys):
+    """--vec-env dummy (every env in the learner's process) and subproc give the same run."""
+    args = [*SWEEP_TINY, "--n-envs", "2", "--timesteps", "256", "--hyperparams", "n_steps=64", "batch_size=64",
+            "--checkpoint-freq", "0"]
+    for vec in ("dummy", "subproc"):
+        assert train.main([*args, "--vec-env", vec, "--out", str(tmp_path / vec)]) == 0
+        cfg = yaml.safe_load((tmp_path / vec / "config.yml").read_text())
+        assert cfg["training"]["vec_env"] == vec
+    assert _same_policy(tmp_path / "dummy" / "final_model.zip", tmp_path / "subproc" / "final_model.zip")
+    assert "invalid choice: 'threads'" in cli_error([*args, "--vec-env", "threads", "--config-only"], capsys)
+    good = parse_cfg(["--n-envs", "1"]).to_dict()
+    with pytest.raises(ConfigError, match="vec_env must be one of auto, dummy, subproc, got 'x'"):
+        RunConfig.from_dict({**good, "training": {**good["training"], "vec_env": "x"}}).validate()

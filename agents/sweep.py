@@ -1,0 +1,298 @@
+"""Seed sweeps: ``train.py ... --seeds 0,1,2`` trains one run per seed, each in its own run
+folder ``SWEEP/seed_<s>/`` (an ordinary train.py run: ``config.yml``, checkpoints, models,
+``result.yml``), and writes the sweep's manifest ``SWEEP/sweep.yml``: the command, the
+backend, and for every seed its run folder, its own command line and its final status.
+
+Backends (``--backend``):
+
+* ``local`` (default): the seeds one after the other in this process (``--workers 1``),
+  or ``--workers N`` at a time, each in a fresh ``python`` process.
+* ``ray``: each seed a Ray task (one CPU each).  ``ray.init()`` joins the cluster named
+  by ``--ray-address`` or ``RAY_ADDRESS``, else starts a local one (``--workers N``: with
+  N CPUs).  Every path handed to a task is absolute; a remote cluster must see the same
+  filesystem for the run folders.
+
+A seed's run is exactly ``train.py <the same options> --seed s --out SWEEP/seed_<s>``,
+so a seed of a sweep and the same seed trained alone give the same policy, bit for bit,
+whatever the backend.
+
+``train.py --resume SWEEP [--timesteps N]`` continues a sweep seed by seed: a seed whose
+model has reached the total (its run's ``n_timesteps``, or ``--timesteps``) is skipped;
+one that stopped part-way (Ctrl-C, a kill, an error) continues from the checkpoint with
+the most steps (``final_model.zip`` or ``checkpoints/rl_model_<N>_steps.zip``: the step
+counter, optimiser and normalisation go on from there, so no step is counted twice); one
+that never saved a model starts again from its own command line (what it wrote is moved
+aside, as ``--force`` does).
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import re
+import shlex
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import yaml
+
+from .config import ConfigError
+from .files import CONFIG_NAME, atomic_write_text, dump_yaml
+
+__all__ = ["SWEEP_NAME", "BACKENDS", "seed_folder", "strip_options", "plan_new", "plan_resume", "run_sweep",
+           "is_sweep_folder", "run_seed"]
+
+SWEEP_NAME = "sweep.yml"
+BACKENDS = ("local", "ray")
+#: Options of the sweep itself, never passed on to a seed's run (name -> takes a value).
+SWEEP_OPTIONS = {"--seeds": True, "--seed": True, "--backend": True, "--workers": True, "--ray-address": True,
+                 "--out": True, "--resume": True, "--force": False, "--config-only": False}
+_CKPT = re.compile(r"^rl_model_(\d+)_steps\.zip$")
+
+
+def seed_folder(sweep: Path, seed: int) -> Path:
+    return Path(sweep) / f"seed_{seed}"
+
+
+def is_sweep_folder(path: str | Path) -> bool:
+    return (Path(path) / SWEEP_NAME).is_file()
+
+
+def strip_options(argv: list[str], options: dict[str, bool]) -> list[str]:
+    """``argv`` without the given options (``--opt value`` and ``--opt=value``)."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        name = a.split("=", 1)[0]
+        if name in options:
+            i += 1 if ("=" in a or not options[name]) else 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def _now() -> str:
+    return datetime.datetime.now().astimezone().isoformat(timespec="seconds")
+
+
+def _read_yaml(path: Path):
+    try:
+        return yaml.safe_load(path.read_text()) if path.is_file() else None
+    except (OSError, yaml.YAMLError):
+        return None
+
+
+# ---------------------------------------------------------------------------------- plans
+def plan_new(argv: list[str], seeds: list[int], sweep: Path, force: bool) -> list[dict]:
+    """One entry per seed: its run folder and the command line of its run."""
+    base = strip_options(argv, SWEEP_OPTIONS)
+    plan = []
+    for s in seeds:
+        out = seed_folder(sweep, s).resolve()
+        seed_argv = [*base, "--seed", str(s), "--out", str(out)]
+        if (out / CONFIG_NAME).exists():
+            if not force:
+                raise ConfigError(f"{out} already holds a run ({CONFIG_NAME}); choose another --out, pass --force, "
+                                  f"or continue the sweep with --resume {sweep}")
+            seed_argv.append("--force")
+        plan.append({"seed": s, "run": str(out), "argv": seed_argv, "action": "train", "status": "pending"})
+    return plan
+
+
+def _latest_model(run: Path, algo: str) -> tuple[Path | None, int]:
+    """The saved model of ``run`` with the most steps (``final_model.zip`` first on a tie:
+    its statistics are saved with it) and its step count."""
+    from .train import checkpoint_timesteps
+
+    best, steps = None, -1
+    cands = [run / "final_model.zip", *sorted((run / "checkpoints").glob("rl_model_*_steps.zip"))]
+    for c in cands:
+        if not c.is_file() or (c.parent.name == "checkpoints" and not _CKPT.match(c.name)):
+            continue
+        try:
+            n = checkpoint_timesteps(c, algo)
+        except ConfigError:
+            continue  # a torn or foreign file: not a candidate
+        if n > steps:
+            best, steps = c, n
+    return best, steps
+
+
+def plan_resume(sweep: Path, timesteps: int | None, passthrough: list[str]) -> tuple[dict, list[dict]]:
+    """The manifest of ``sweep`` and one entry per seed: ``skip`` (done), ``resume`` (from
+    its latest model) or ``train`` (again from its own command line)."""
+    manifest = _read_yaml(sweep / SWEEP_NAME)
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("seeds"), list):
+        raise ConfigError(f"{sweep / SWEEP_NAME} is not a train.py sweep manifest")
+    plan = []
+    for entry in manifest["seeds"]:
+        s, run = int(entry["seed"]), Path(entry["run"])
+        cfg = _read_yaml(run / CONFIG_NAME)
+        target = timesteps if timesteps is not None else (cfg or {}).get("n_timesteps")
+        model, done = _latest_model(run, (cfg or {}).get("algo", "ppo")) if cfg else (None, -1)
+        item = {"seed": s, "run": str(run), "status": "pending"}
+        if model is not None and target is not None and done >= target:
+            item.update(action="skip", argv=None, num_timesteps=done, status="completed",
+                        note=f"already at {done} >= {target} steps")
+        elif model is not None:
+            argv = ["--resume", str(model), *passthrough]
+            if timesteps is not None:
+                argv += ["--timesteps", str(timesteps)]
+            item.update(action="resume", argv=argv, resumed_from=str(model), at_timesteps=done)
+        else:
+            argv = list(entry["argv"])
+            if timesteps is not None:
+                argv = [*strip_options(argv, {"--timesteps": True}), "--timesteps", str(timesteps)]
+            argv = [*strip_options(argv, {"--force": False}), "--force"]
+            item.update(action="train", argv=argv)
+        plan.append(item)
+    return manifest, plan
+
+
+# ---------------------------------------------------------------------------------- running
+def _seed_result(run: Path) -> dict:
+    res = _read_yaml(Path(run) / "result.yml") or {}
+    return {k: res.get(k) for k in ("status", "num_timesteps", "target_timesteps", "steps_per_s", "wall_time_s",
+                                    "error")}
+
+
+def run_seed(argv: list[str]) -> dict:
+    """Train one seed in this process (``train.main(argv)``); returns its exit code and,
+    from its ``result.yml``, the status (``error`` with the message if it raised)."""
+    from .train import main
+
+    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
+    try:
+        code = main(argv)
+        error = None
+    except SystemExit as exc:  # a bad command line (argparse) inside the run
+        code, error = (exc.code if isinstance(exc.code, int) else 2), f"exit {exc.code}"
+    except KeyboardInterrupt:
+        code, error = 130, "interrupted"
+    except Exception as exc:  # noqa: BLE001  (reported in the manifest, the sweep goes on)
+        code, error = 1, f"{type(exc).__name__}: {exc}"
+    return {"exit_code": code, "error": error, "out": str(out) if out else None}
+
+
+def _run_seed_subprocess(argv: list[str]) -> dict:
+    code = ("import sys; from balance_env.agents.sweep import run_seed; r = run_seed(sys.argv[1:]); "
+            "sys.exit(r['exit_code'])")
+    proc = subprocess.run([sys.executable, "-c", code, *argv], text=True)
+    return {"exit_code": proc.returncode, "error": None if proc.returncode in (0, 130) else
+            f"exit code {proc.returncode}", "out": None}
+
+
+def check_ray() -> None:
+    try:
+        import ray  # noqa: F401
+    except ImportError as exc:
+        raise ConfigError(f"--backend ray needs Ray, which is not installed here ({exc}); pip install 'ray' "
+                          f"or use --backend local") from exc
+
+
+def _ray_runner(workers: int | None, address: str | None):
+    import ray
+
+    if not ray.is_initialized():
+        address = address or os.environ.get("RAY_ADDRESS") or None
+        kwargs = {"address": address} if address else {"num_cpus": workers} if workers else {}
+        ray.init(include_dashboard=False, ignore_reinit_error=True, **kwargs)
+    task = ray.remote(num_cpus=1, max_retries=0)(run_seed)
+
+    def run_all(items: list[dict], on_done) -> None:
+        refs = {task.remote(it["argv"]): it for it in items}
+        for it in items:
+            it["status"] = "running"
+        pending = list(refs)
+        try:
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                it = refs[ready[0]]
+                try:
+                    r = ray.get(ready[0])
+                except Exception as exc:  # noqa: BLE001  (a worker died: reported per seed)
+                    r = {"exit_code": 1, "error": f"{type(exc).__name__}: {exc}"}
+                on_done(it, r)
+        except KeyboardInterrupt:
+            for ref in pending:  # a KeyboardInterrupt in the task: the run saves and stops
+                ray.cancel(ref)
+            for ref in pending:
+                try:
+                    r = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001
+                    r = {"exit_code": 130, "error": f"{type(exc).__name__}: {exc}"}
+                on_done(refs[ref], r)
+            raise
+
+    return run_all
+
+
+def _write(sweep: Path, manifest: dict) -> None:
+    atomic_write_text(sweep / SWEEP_NAME, dump_yaml(manifest))
+
+
+def run_sweep(manifest: dict, plan: list[dict], sweep: Path, backend: str, workers: int,
+              ray_address: str | None = None) -> int:
+    """Run the plan, keeping ``SWEEP/sweep.yml`` up to date; returns the exit code (0 all
+    seeds completed, 130 interrupted, 1 a seed failed)."""
+    manifest["seeds"] = plan
+    manifest["status"] = "running"
+    _write(sweep, manifest)
+
+    def done(item: dict, r: dict) -> None:
+        res = _seed_result(Path(item["run"]))
+        status = res.get("status") or "error"
+        if r.get("exit_code") not in (0, 130) and status != "interrupted":
+            status = "error"
+        item.update(status=status, exit_code=r.get("exit_code"), finished=_now(),
+                    num_timesteps=res.get("num_timesteps"), steps_per_s=res.get("steps_per_s"),
+                    error=r.get("error") or res.get("error"))
+        _write(sweep, manifest)
+        print(f"seed {item['seed']}: {status}, {res.get('num_timesteps')} steps ({item['run']})", flush=True)
+
+    todo = [it for it in plan if it["action"] != "skip"]
+    for it in plan:
+        if it["action"] == "skip":
+            print(f"seed {it['seed']}: skipped, {it.get('note')} ({it['run']})", flush=True)
+    interrupted = False
+    try:
+        if backend == "ray":
+            _ray_runner(workers if workers > 1 else None, ray_address)(todo, done)
+        elif workers <= 1:
+            for it in todo:
+                it["status"] = "running"
+                _write(sweep, manifest)
+                r = run_seed(it["argv"])
+                done(it, r)
+                if r["exit_code"] == 130:
+                    interrupted = True
+                    break
+        else:
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                futures = [(it, pool.submit(_run_seed_subprocess, it["argv"])) for it in todo]
+                for it, f in futures:
+                    done(it, f.result())
+    except KeyboardInterrupt:
+        interrupted = True
+    statuses = [it["status"] for it in plan]
+    if all(s == "completed" for s in statuses):
+        manifest["status"] = "completed"
+    elif interrupted or "interrupted" in statuses or "pending" in statuses or "running" in statuses:
+        manifest["status"] = "interrupted"
+    else:
+        manifest["status"] = "error"
+    manifest["finished"] = _now()
+    manifest["num_timesteps"] = sum(int(it.get("num_timesteps") or 0) for it in plan)
+    _write(sweep, manifest)
+    print(f"sweep {manifest['status']}: " + ", ".join(f"seed {it['seed']} {it['status']}" for it in plan) +
+          f"; manifest {sweep / SWEEP_NAME}", flush=True)
+    return {"completed": 0, "interrupted": 130}.get(manifest["status"], 1)
+
+
+def new_manifest(argv: list[str], seeds: list[int], backend: str, workers: int) -> dict:
+    return {"kind": "train.py seed sweep", "command": shlex.join(["train.py", *argv]), "argv": list(argv),
+            "seed_list": list(seeds), "backend": backend, "workers": workers, "created": _now(),
+            "status": "pending", "seeds": []}
