@@ -27,19 +27,20 @@
 # policy_kwargs.activation_fn: SB3's default for PPO, tanh (train.py also takes a name:
 # tanh, relu, elu, leaky_relu, gelu, silu).  learning_rate may be "lin_<x>" (linear decay).
 #
-# Budgets: with a zero action the env steps at about 1,500 steps/s per core in the
-# balancer modes and 2,400 in joint_residual (README, "Environment throughput"; 1000-step,
-# 10 s episodes).  PPO training with its updates ran at 613 steps/s on 2 envs
-# (pretrained/walk_residual_ppo_600k), so 1M steps take about 30 min at that rate.
+# Budgets: with a zero action the env steps at about 1,100-1,500 steps/s per core in the
+# balancer modes (README, "Speed"); PPO training with its updates runs at 500-850 steps/s
+# on 2 shared cores (python benchmarks/bench_train.py; 4 envs, n_steps 1024, batch 512 is
+# the fastest sensible setting found; pass --vec-env dummy when the cores are shared), so
+# 2M steps take 40-70 min.
 
 _anchors:
   ppo_common: &ppo_common           # PPO arguments and rl-zoo3's own keys only
     policy: MlpPolicy
     n_timesteps: 1000000
-    n_envs: 8
+    n_envs: 4                       # benchmarks/bench_train.py: 4 envs are the fastest on 2 cores
     normalize: {norm_obs: true, norm_reward: false}
-    n_steps: 512                    # x 8 envs = 4096 steps per update (4 episodes)
-    batch_size: 256
+    n_steps: 1024                   # x 4 envs = 4096 steps per update (4 episodes)
+    batch_size: 512
     n_epochs: 10
     learning_rate: 3.0e-4
     gamma: 0.99                     # horizon ~1 s: a push is recovered within ~1 s
