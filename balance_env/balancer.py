@@ -93,6 +93,18 @@ class BalancerConfig:
             and the relation fails).  (A first version used phase 1's referential ZMP as
             the expectation; the real ZMP lags it through soft servos, and it fell more
             often on soft-servo walking: docs/diagnosis.md.)
+        tracking_filter: the time constant τ (s) of the servo-tracking filter, or 0 (off,
+            the paper's law).  When on, phase 1 sees the kinematic COG of the balancer's own
+            ʳᵉᶠθ_i (its referential COG, through the nominal model, support sole at its
+            pattern pose) plus the sensed COG's deviation from it low-passed with time
+            constant τ: ``x = x_kin + d̂``, ``d̂ += Δt/τ (x_sensed − x_kin − d̂)``.  The
+            persistent part of the deviation (model error, servo sag, a robot pushed off its
+            pattern) is fed back as in the paper's law; its fast part, the servos' own
+            transient about their targets, is not: with compliant servos phase 1's
+            derivative term on the sensed COG closes a loop around the lightly damped servo
+            mode and pumps it until the stance sole rocks from edge to edge
+            (docs/diagnosis.md §5).  ``x_kin`` is carried as the last tick's kinematic COG
+            plus the displacement phase 2 realised (``J_G Δθ = Δx``).
     """
 
     joints: str | Sequence[str] = "whole_body"
@@ -109,6 +121,7 @@ class BalancerConfig:
     damping_scale: float = 1.0
     vertical: str = "absolute"
     zmp_correction: float = 0.0
+    tracking_filter: float = 0.0
 
 
 class BalancerRecord(NamedTuple):
@@ -162,6 +175,10 @@ class Balancer:
         real(config.gain_ratio, "gain_ratio", lo=1.0, lo_open=True)
         real(config.damping_scale, "damping_scale", lo=0.0, lo_open=True)
         real(config.zmp_correction, "zmp_correction", lo=0.0, unit="s")
+        real(config.tracking_filter, "tracking_filter", lo=0.0, unit="s")
+        self._tracking = config.tracking_filter > 0
+        self._kin = None  # the kinematic COG of ʳᵉᶠθ_i (tracking filter), None: to compute
+        self._dev = None  # the filtered deviation of the sensed COG from it
         self.nominal_gains = config.gains or self._default_gains()
         self._relative_z = config.vertical == "relative"
         self._z_bias = 0.0
@@ -213,6 +230,7 @@ class Balancer:
         if self._zmp_obs is not None:
             self._zmp_obs.reset()
         self._last_com_vel = None
+        self._kin = self._dev = None
         if not self._relative_z:
             self.phase1.reset(meas.com, sample.com)
             return
@@ -281,8 +299,11 @@ class Balancer:
         if cfg.contact_guard:
             self._update_guard(meas, polygon)
             if self.guarded:
+                self._kin = None
                 theta, rec = self._guarded_step(com, now, nxt)
                 return self._offset(theta, theta_offset), rec
+        if self._tracking:
+            com = self._tracked_com(com, now)
         p1 = self.phase1.step(com, com_cmd, now.zmp, now.fz, polygon)
         dx = p1.dx
         if dx_residual is not None:
@@ -290,8 +311,23 @@ class Balancer:
         support = nxt.support_foot
         p2 = self.phase2.solve(self.theta_ref, nxt.theta, dx, support, nxt.feet)
         self.theta_ref = p2.theta_ref
+        if self._tracking:  # the COG of ʳᵉᶠθ_{i+1}: that of θ_i plus what phase 2 realised
+            self._kin = p2.com_kin + dx
         rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
         return self._offset(self.theta_ref, theta_offset), rec
+
+    def _tracked_com(self, com: np.ndarray, now: PatternSample) -> np.ndarray:
+        """The tracking filter (``BalancerConfig.tracking_filter``): the kinematic COG of
+        ʳᵉᶠθ_i plus the low-passed deviation of the sensed COG ``com`` from it."""
+        if self._kin is None:  # after reset or the guard: the kinematics of ʳᵉᶠθ_i, once
+            self._kin = self.phase2.constraint_system(self.theta_ref, np.zeros(3), now.support_foot,
+                                                      now.feet)[2].copy()
+        dev = np.asarray(com, dtype=float) - self._kin
+        if self._dev is None:
+            self._dev = dev
+        else:
+            self._dev = self._dev + (self._dt / self.config.tracking_filter) * (dev - self._dev)
+        return self._kin + self._dev
 
     def _offset(self, theta: np.ndarray, theta_offset: np.ndarray | None) -> np.ndarray:
         if theta_offset is None:

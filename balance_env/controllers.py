@@ -4,31 +4,37 @@ Every controller satisfies :class:`Controller`: ``reset(measurement, sample)`` a
 ``step(measurement, now, nxt, **kw) -> (ʳᵉᶠθ, record)``; the closed loop
 (:class:`balance_env.rollout.Rollout`) runs any of them the same way.
 
-========================  ======================================================
-name                      what it is
-========================  ======================================================
-``open_loop``             the pattern replayed (ʳᵉᶠθ = ᶜᵐᵈθ), no balancer
-``cog_jacobian``          the paper's method, whole body (the "pure method")
-``legs_only``             the same law, only the 12 leg joints modified
-``ankles_only``           the same law, only the 4 ankle joints modified
-``cog_jacobian_world``    whole body, COG measured in the world frame (sees tipping)
-``cog_jacobian_clamped``  whole body, referential ZMP clamped to the support polygon
-``cog_jacobian_guarded``  the engineered variant: clamped, plus the contact guard
-                          (see :class:`balance_env.balancer.Balancer`)
-``cog_jacobian_zrel``     the pure method, COG height fed back relative to the
-                          offset found at reset (``vertical="relative"``): a robot
-                          lighter or heavier than its model is not driven to the
-                          model's COG height (docs/diagnosis.md, lighter trunk)
-``cog_jacobian_soft``     the pure method with half the horizontal derivative gain
-                          (``damping_scale=0.5``): no 3 Hz rocking on soft servos
-                          (docs/diagnosis.md, servos kp 500)
-``cog_jacobian_zmp``      ``cog_jacobian_zrel`` plus the pattern-aware ZMP observer
-                          (``zmp_correction=1`` s): corrects a COG estimate that
-                          the model error biases (estimated sensing)
-``cog_jacobian_robust``   the three fixes together (relative height, half the
-                          derivative gain, ZMP observer): the best analytic
-                          controller of docs/diagnosis.md
-========================  ======================================================
+================================  ======================================================
+name                              what it is
+================================  ======================================================
+``open_loop``                     the pattern replayed (ʳᵉᶠθ = ᶜᵐᵈθ), no balancer
+``cog_jacobian``                  the paper's method, whole body (the "pure method")
+``legs_only``                     the same law, only the 12 leg joints modified
+``ankles_only``                   the same law, only the 4 ankle joints modified
+``cog_jacobian_world``            whole body, COG measured in the world frame (sees tipping)
+``cog_jacobian_clamped``          whole body, referential ZMP clamped to the support polygon
+``cog_jacobian_guarded``          the engineered variant: clamped, plus the contact guard
+                                  (see :class:`balance_env.balancer.Balancer`)
+``cog_jacobian_zrel``             the pure method, COG height fed back relative to the
+                                  offset found at reset (``vertical="relative"``): a robot
+                                  lighter or heavier than its model is not driven to the
+                                  model's COG height (docs/diagnosis.md, lighter trunk)
+``cog_jacobian_soft``             the pure method with half the horizontal derivative gain
+                                  (``damping_scale=0.5``): no 3 Hz rocking on soft servos
+                                  (docs/diagnosis.md, servos kp 500)
+``cog_jacobian_zmp``              ``cog_jacobian_zrel`` plus the pattern-aware ZMP observer
+                                  (``zmp_correction=1`` s): corrects a COG estimate that
+                                  the model error biases (estimated sensing)
+``cog_jacobian_filtered``         the pure method, phase 1 fed the kinematic COG of its
+                                  own ʳᵉᶠθ plus the sensed COG's deviation from it
+                                  low-passed (``tracking_filter=0.5`` s): its PD no longer
+                                  pumps the compliant servos' own mode, the stance sole
+                                  stays flat walking on soft servos (docs/diagnosis.md §5)
+``cog_jacobian_robust``           every fix of docs/diagnosis.md together: relative
+                                  height, half the derivative gain, the ZMP observer and
+                                  the tracking filter (``tracking_filter=0.25`` s); the
+                                  best analytic controller
+================================  ======================================================
 """
 
 from __future__ import annotations
@@ -74,8 +80,9 @@ CONTROLLERS: dict[str, BalancerConfig | None] = {
     "cog_jacobian_zrel": BalancerConfig(joints="whole_body", vertical="relative"),
     "cog_jacobian_soft": BalancerConfig(joints="whole_body", damping_scale=0.5),
     "cog_jacobian_zmp": BalancerConfig(joints="whole_body", vertical="relative", zmp_correction=1.0),
+    "cog_jacobian_filtered": BalancerConfig(joints="whole_body", tracking_filter=0.5),
     "cog_jacobian_robust": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
-                                          zmp_correction=1.0),
+                                          zmp_correction=1.0, tracking_filter=0.25),
 }
 
 

@@ -22,7 +22,10 @@ forward and diverges (``velocity_source="measured"`` keeps that variant for test
 comparison).  With the referential carry, the loop is, in continuous form,
 ``ẍ = ζ (x − x_Z) + k_p e + k_d ė`` with the robot's COG following the referential COG
 through stiff servos: stable iff ``k_p > ζ`` and ``k_d > 0`` (``K = k_p Δt²``,
-``D = k_d Δt``).
+``D = k_d Δt``).  That stiff-servo assumption is what soft servos break: the derivative
+term then acts on the servos' own transient and pumps their mode
+(docs/diagnosis.md §2 and §5); :class:`balance_env.balancer.BalancerConfig`'s
+``tracking_filter`` conditions the COG given to this object (this law is unchanged).
 
 **Clamped variant.**  With ``clamp=True`` the referential ZMP is clamped to the support
 polygon (shrunk by ``zmp_margin``) and ``ʳᵉᶠf_z`` to at least ``fz_min_ratio·m g``;

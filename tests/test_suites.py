@@ -54,17 +54,26 @@ def test_model_error_worlds_follow_the_stated_distribution():
         others = np.delete(off[1:], trunk - 1, axis=0)
         assert np.all(np.abs(others) <= 0.003) and np.all(np.abs(off[trunk, 2]) <= 0.003)
         assert abs(np.hypot(*off[trunk, :2]) - TRUNK_COM_SHIFT) <= 0.003 * np.sqrt(2) + 1e-12
-        assert w.sensing is None and (w.kp_scale, w.kv_scale) == (1.0, 1.0)
+        assert w.sensing.mode == "estimated" and w.contact == "elliptic_noslip" and (w.kp_scale, w.kv_scale) == (1.0, 1.0)
         assert len(sc.pushes) == 1 and sc.pushes[0]["ratio"] == pytest.approx(sc.level)
 
 
 def test_the_two_sensings_meet_the_same_worlds():
     for base in ("stand-model-error", "walk-model-error"):
-        oracle, est = make_suite(base, 4, 1), make_suite(f"{base}-estimated", 4, 1)
+        est, oracle = make_suite(base, 4, 1), make_suite(f"{base}-oracle", 4, 1)
         for o, e in zip(oracle, est):
             assert o.world["sensing"] is None and e.world["sensing"]["mode"] == "estimated"
             assert {**o.world, "sensing": None} == {**e.world, "sensing": None}
             assert (o.pattern, o.duration, o.pushes) == (e.pattern, e.duration, e.pushes) and not o.pushes
+
+
+def test_every_discriminating_suite_simulates_the_realistic_world():
+    """Contact elliptic_noslip everywhere; sensing estimated but for the -oracle twins."""
+    for name in DISCRIMINATING_SUITES:
+        for sc in make_suite(name, 1, 0):
+            assert sc.world is not None and sc.world["contact"] == "elliptic_noslip", name
+            mode = None if sc.world["sensing"] is None else sc.world["sensing"]["mode"]
+            assert mode == (None if name.endswith("-oracle") else "estimated"), name
 
 
 def test_soft_servo_sustained_and_slope_distributions():
@@ -73,7 +82,9 @@ def test_soft_servo_sustained_and_slope_distributions():
         assert 0.2 <= w.kp_scale <= 0.5 and w.kv_scale == w.kp_scale
     for sc in make_suite("stand-sustained", 3):
         (p,) = sc.pushes
-        assert sc.level in SUSTAINED_LEVELS and 0.2 <= p["duration"] <= 1.0 and sc.world is None
+        assert sc.level in SUSTAINED_LEVELS and 0.2 <= p["duration"] <= 1.0
+        w = WorldSample.from_dict(sc.world)  # the nominal robot in the realistic world
+        assert w.contact == "elliptic_noslip" and w.sensing.mode == "estimated" and w.mass_factors is None
         assert math.hypot(*p["impulse"][:2]) == pytest.approx(sc.level * p["duration"])
     for sc in make_suite("stand-slope", 3):
         w = WorldSample.from_dict(sc.world)
@@ -100,8 +111,8 @@ def test_world_scenarios_reproduce_and_reach_the_env_path():
 
 
 def test_estimated_sensing_changes_what_the_controller_does():
-    o = dataclasses.replace(make_suite("stand-model-error", 1, 0)[0], duration=2.0)
-    e = dataclasses.replace(make_suite("stand-model-error-estimated", 1, 0)[0], duration=2.0)
+    o = dataclasses.replace(make_suite("stand-model-error-oracle", 1, 0)[0], duration=2.0)
+    e = dataclasses.replace(make_suite("stand-model-error", 1, 0)[0], duration=2.0)
     assert run_episode("open_loop", o) == run_episode("open_loop", e)  # open loop ignores its sensor
     assert run_episode("cog_jacobian", o)["max_com_error"] != run_episode("cog_jacobian", e)["max_com_error"]
 

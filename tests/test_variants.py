@@ -16,6 +16,7 @@ from balance_env.phase1 import PendulumGains
 from balance_env.robot import hoap1
 from balance_env.rollout import Rollout
 from balance_env.sensing import make_sensor
+from balance_env.sensors import sole_forces
 from balance_env.sim import Simulation
 
 
@@ -61,7 +62,8 @@ def test_pure_method_configuration_is_unchanged(spec):
     b = Balancer(spec, CONTROLLERS["cog_jacobian"])
     assert b.nominal_gains == PendulumGains.critically_damped(b._stand_com_height())
     cfg = BalancerConfig()
-    assert (cfg.gain_ratio, cfg.damping_scale, cfg.vertical, cfg.zmp_correction) == (2.0, 1.0, "absolute", 0.0)
+    assert (cfg.gain_ratio, cfg.damping_scale, cfg.vertical, cfg.zmp_correction, cfg.tracking_filter) == (
+        2.0, 1.0, "absolute", 0.0, 0.0)
     soft = Balancer(spec, CONTROLLERS["cog_jacobian_soft"]).nominal_gains
     assert soft.kp == b.nominal_gains.kp
     np.testing.assert_allclose(soft.kd, np.asarray(b.nominal_gains.kd) * (0.5, 0.5, 1.0))
@@ -101,11 +103,48 @@ def test_zmp_observer_recovers_what_the_estimate_cannot_see(spec):
     assert not fell and np.abs(com[-1]).max() < 5e-4
 
 
+def _walk_tilt(spec, model, name, seconds):
+    """Walk the default pattern; returns (fell, the controller, the stance soles' tilt
+    against the floor (deg) on every tick after the first second, one entry per loaded sole)."""
+    pat = named_pattern(spec, "walk")
+    ctrl = make_controller(name, spec)
+    ro = Rollout(Simulation(spec, model), ctrl, pat)
+    tilt = []
+
+    def on_tick(r, meas, theta):
+        if r.sim.tick >= 1000:
+            for k, f in enumerate(sole_forces(spec, r.sim.data)):
+                if f.sum() > 20.0:  # a sole carrying a third of the weight or more
+                    tilt.append(np.degrees(np.arccos(min(1.0, meas.sole_rot[k][2, 2]))))
+
+    ro.reset()
+    res = ro.run(seconds, on_tick=on_tick)
+    return res.fell, ctrl, np.array(tilt)
+
+
+def test_soft_servo_walk_tracking_filter_keeps_the_stance_sole_flat(spec):
+    """Servos kp 600 (walk-soft-servo's range), the default walk's first 3 s: the pure
+    method's PD on the sensed COG pumps the compliant servos' own mode and the stance sole
+    rides an edge (measured: mean tilt 1.18°, peak 6.7°); with phase 1 fed the kinematic
+    COG of ʳᵉᶠθ plus the low-passed deviation of the sensed COG (τ = 0.5 s) it lies flat
+    (0.06°, peak 0.37°), and the carried kinematic COG is that of ʳᵉᶠθ."""
+    model = _world(spec, servo_kp=600.0)
+    fell, _, tilt = _walk_tilt(spec, model, "cog_jacobian", 3.0)
+    assert not fell and tilt.mean() > 0.5 and tilt.max() > 3.0, (tilt.mean(), tilt.max())
+    fell, ctrl, tilt = _walk_tilt(spec, model, "cog_jacobian_filtered", 3.0)
+    assert not fell and tilt.mean() < 0.2 and tilt.max() < 1.0, (tilt.mean(), tilt.max())
+    # the last tick's nxt is the pattern's sample 3000: ctrl._kin is the COG of ʳᵉᶠθ there
+    nxt = named_pattern(spec, "walk").sample(3000)
+    exact = ctrl.phase2.constraint_system(ctrl.theta_ref, np.zeros(3), nxt.support_foot, nxt.feet)[2]
+    np.testing.assert_allclose(ctrl._kin, exact, atol=1e-6)
+
+
 @pytest.mark.parametrize("field,value,match", [
     ("vertical", "up", "vertical.*'absolute' or 'relative'.*'up'"),
     ("gain_ratio", 1.0, "gain_ratio.*> 1"),
     ("damping_scale", 0.0, "damping_scale.*> 0"),
     ("zmp_correction", -1.0, "zmp_correction.*>= 0"),
+    ("tracking_filter", -0.5, "tracking_filter.*>= 0"),
 ])
 def test_variant_options_are_checked(spec, field, value, match):
     with pytest.raises(BalanceEnvValueError, match=match):

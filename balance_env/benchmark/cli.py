@@ -36,8 +36,8 @@ Examples:
   python evaluate.py
   python evaluate.py --suite envelope --controllers open_loop,cog_jacobian --workers 2
   python evaluate.py --suite stand-levels --episodes 20 --resume
-  python evaluate.py --add-controllers cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,cog_jacobian_zmp
-  python evaluate.py --suite walk-model-error,walk-model-error-estimated --episodes 200 --reference open_loop
+  python evaluate.py --add-controllers cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,cog_jacobian_zmp,cog_jacobian_filtered,bundled
+  python evaluate.py --suite walk-model-error,walk-model-error-oracle --episodes 200 --reference open_loop
   python evaluate.py --controllers cog_jacobian,ppo:stand_residual_ppo
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
       --agent-env-kwargs '{"pattern": "stand"}'
@@ -74,6 +74,8 @@ __all__ = [
 DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
 #: The analytic controllers of the standard comparison: open loop, the pure method and the best
 #: variant (``cog_jacobian_robust``: every fix of docs/diagnosis.md); the other variants by ``--controllers``.
+#: The ``--add-controllers`` token for "every bundled agent of the suite's pattern".
+BUNDLED = "bundled"
 DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust")
 #: Suites where a bundled agent runs by default (push recovery, what they were trained for), and which:
 #: an agent episode costs 5–10 analytic ones, so the rest are left to ``--controllers``.
@@ -265,7 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--add-controllers", default=None, metavar="LIST",
                     help="comma-separated controllers run in every suite besides --controllers (or the defaults), "
                          "e.g. the variants cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,"
-                         "cog_jacobian_zmp for the full standard comparison")
+                         "cog_jacobian_zmp,cog_jacobian_filtered; 'bundled' adds every bundled agent of each "
+                         "suite's pattern (stand agents to stand-* suites, walk agents to walk-*) not run already")
     ap.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="NAME",
                     help=f"the controller the others are compared with, paired on the same scenarios (fall-rate "
                          f"difference, bootstrap interval, McNemar p) (default {DEFAULT_REFERENCE})")
@@ -307,7 +310,10 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
             if both:
                 raise BalanceEnvValueError(f"--add-controllers names {', '.join(both)}, which suite {su} runs "
                                            "already: every episode would be run and counted twice")
-            per_suite[su] = [*per_suite[su], *extra]
+            named = [c for c in extra if c != BUNDLED]
+            if BUNDLED in extra:  # the suite pattern's bundled agents that it does not run already
+                named += [c for c in bundled_controllers(su) if c not in per_suite[su] and c not in named]
+            per_suite[su] = [*per_suite[su], *named]
     for c in dict.fromkeys(c for cs in per_suite.values() for c in cs):
         check_controller(c, agent_options["action_mode"])
     if args.reference != DEFAULT_REFERENCE and not any(args.reference in cs for cs in per_suite.values()):

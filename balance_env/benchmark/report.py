@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .suites import level_unit
+from .suites import DISCRIMINATING_SUITES, level_unit
 
 __all__ = ["display_name", "markdown_table", "legend", "report", "comparison_table"]
 
@@ -139,7 +139,10 @@ def report(summary: dict, suite: str, seed: int, scenario_list_hash: str, folder
 
 
 def _sensing(summary: dict) -> str:
-    return "estimated" if summary.get("suite", "").endswith("-estimated") else "oracle"
+    """The sensing a suite's worlds use (the discriminating suites: estimated but for
+    their ``-oracle`` twins; the first-release suites: the oracle)."""
+    suite = summary.get("suite", "")
+    return "estimated" if suite in DISCRIMINATING_SUITES and not suite.endswith("-oracle") else "oracle"
 
 
 def comparison_table(summaries: dict[str, dict]) -> str:

@@ -32,18 +32,20 @@ meets exactly the same robot.  Model error (:func:`model_error_world`): link mas
 the trunk's COM shifted :data:`TRUNK_COM_SHIFT` = 25 mm horizontally in a uniform
 direction (plus its U[−3, 3] mm).  (The issue's hand trial: a 20 mm lateral trunk
 offset makes open loop fall while walking, which the method's COG feedback prevents.)
-Sensing is the oracle (the simulator's true COG, as in the paper's simulation) unless
-the name ends in ``-estimated`` (COG and its velocity from the measured joint angles
-and trunk orientation through the *nominal* model, :mod:`balance_env.sensing`, as a
-real robot has it).
+Every one simulates the ``-v2`` ids' realistic world
+(:data:`balance_env.world.REALISTIC_WORLD`): the creep-free ``elliptic_noslip`` contact,
+and the COG and its velocity **estimated** from the measured joint angles and trunk
+orientation through the *nominal* model (:mod:`balance_env.sensing`), as a real robot
+has it; only the two ``-oracle`` twins hand the controller the simulator's true COG (as
+the paper's simulation did), to show what the oracle is worth.
 
 * ``stand-model-push``: standing 5 s on a model-error robot, one 50 ms push at
   t ∈ U[1, 2] s, direction uniform, at :data:`MODEL_PUSH_STAND_LEVELS` × ``J_cap``.
 * ``walk-model-push``: the default walk on a model-error robot, one 50 ms push at
   a random time of the walking phase, direction uniform, at :data:`MODEL_PUSH_WALK_LEVELS` N·s.
-* ``stand-model-error`` / ``stand-model-error-estimated``: standing 5 s, no pushes, a
+* ``stand-model-error`` / ``stand-model-error-oracle``: standing 5 s, no pushes, a
   model-error robot (the two are the same worlds, sensed two ways).
-* ``walk-model-error`` / ``walk-model-error-estimated``: the default walk, no pushes, a
+* ``walk-model-error`` / ``walk-model-error-oracle``: the default walk, no pushes, a
   model-error robot (same worlds, sensed two ways).
 * ``stand-soft-servo``: standing 5 s with servos kp × U[0.2, 0.5] (400–1000 N m/rad;
   kv/kp kept), one 50 ms push at t ∈ U[1, 2] s, direction uniform, at
@@ -71,12 +73,12 @@ from ..pattern import Pattern
 from ..patterns import named_pattern
 from ..pushes import make_push
 from ..robot import RobotSpec, hoap1
-from ..world import WorldConfig
+from ..world import REALISTIC_WORLD, WorldConfig
 
 __all__ = [
     "SUITES", "STAND_LEVELS", "WALK_LEVELS", "ENVELOPE_DIRECTIONS", "MODEL_ERROR", "MODEL_PUSH_STAND_LEVELS",
     "MODEL_PUSH_WALK_LEVELS", "TRUNK_COM_SHIFT", "model_error_world", "SOFT_STAND_LEVELS", "SUSTAINED_LEVELS",
-    "SLOPE_LEVELS", "LEVEL_UNITS",
+    "SLOPE_LEVELS", "LEVEL_UNITS", "SUITE_WORLD",
     "DISCRIMINATING_SUITES", "Scenario", "make_suite", "scenario_hash", "level_unit",
 ]
 
@@ -91,23 +93,25 @@ SLOPE_LEVELS = (3.0, 6.0, 9.0, 12.0)
 MODEL_ERROR = {"mass_scale": 0.1, "link_com_offset": 0.003}
 #: The trunk COM shift of the model-error worlds (m, horizontal, uniform direction).
 TRUNK_COM_SHIFT = 0.025
-_SOFT = {"kp_scale": (0.2, 0.5)}
-_ESTIMATED = {"mode": "estimated"}
+#: The world every discriminating suite builds on (the ``-v2`` ids' default).
+SUITE_WORLD = dict(REALISTIC_WORLD)
+_SOFT = {**SUITE_WORLD, "kp_scale": (0.2, 0.5)}
+_ORACLE = None  # sensing: the simulator's true state
 DISCRIMINATING_SUITES = (
-    "stand-model-push", "walk-model-push", "stand-model-error", "stand-model-error-estimated", "walk-model-error",
-    "walk-model-error-estimated", "stand-soft-servo", "walk-soft-servo", "stand-sustained", "stand-slope",
+    "stand-model-push", "walk-model-push", "stand-model-error", "stand-model-error-oracle", "walk-model-error",
+    "walk-model-error-oracle", "stand-soft-servo", "walk-soft-servo", "stand-sustained", "stand-slope",
 )
 SUITES = ("stand-levels", "stand-random", "walk-levels", "walk-random", "walk-mismatch", "envelope",
           *DISCRIMINATING_SUITES)
 _SUITE_IDS = {name: k for k, name in enumerate(SUITES)}
 # the two sensings of one model-error suite draw the same worlds
-_SUITE_IDS["stand-model-error-estimated"] = _SUITE_IDS["stand-model-error"]
-_SUITE_IDS["walk-model-error-estimated"] = _SUITE_IDS["walk-model-error"]
+_SUITE_IDS["stand-model-error-oracle"] = _SUITE_IDS["stand-model-error"]
+_SUITE_IDS["walk-model-error-oracle"] = _SUITE_IDS["walk-model-error"]
 #: The unit of a suite's push level ("" for the suites without levels).
 LEVEL_UNITS = {"stand-levels": "× J_cap", "stand-random": "", "walk-levels": "N·s", "walk-random": "",
                "walk-mismatch": "", "envelope": "N·s", "stand-model-push": "× J_cap", "walk-model-push": "N·s",
-               "stand-model-error": "", "stand-model-error-estimated": "", "walk-model-error": "",
-               "walk-model-error-estimated": "", "stand-soft-servo": "× J_cap", "walk-soft-servo": "",
+               "stand-model-error": "", "stand-model-error-oracle": "", "walk-model-error": "",
+               "walk-model-error-oracle": "", "stand-soft-servo": "× J_cap", "walk-soft-servo": "",
                "stand-sustained": "N", "stand-slope": "°"}
 
 
@@ -199,13 +203,15 @@ def _world(spec: RobotSpec, config: dict, rng: np.random.Generator) -> dict:
     return WorldConfig.coerce(config).draw(spec, rng).as_dict()
 
 
-def model_error_world(spec: RobotSpec, rng: np.random.Generator, sensing: dict | None = None) -> dict:
-    """One model-error world (a WorldSample dict): the trunk COM shifted
-    :data:`TRUNK_COM_SHIFT` in a uniform horizontal direction (drawn first), then
-    :data:`MODEL_ERROR` drawn by :meth:`balance_env.world.WorldConfig.draw`."""
+def model_error_world(spec: RobotSpec, rng: np.random.Generator, oracle: bool = False) -> dict:
+    """One model-error world (a WorldSample dict) on :data:`SUITE_WORLD`: the trunk COM
+    shifted :data:`TRUNK_COM_SHIFT` in a uniform horizontal direction (drawn first), then
+    :data:`MODEL_ERROR` drawn by :meth:`balance_env.world.WorldConfig.draw`; ``oracle``
+    senses the true state instead of the nominal-model estimate."""
     phi = float(rng.uniform(0.0, 2 * np.pi))
     shift = [TRUNK_COM_SHIFT * float(np.cos(phi)), TRUNK_COM_SHIFT * float(np.sin(phi)), 0.0]
-    return WorldConfig.coerce({**MODEL_ERROR, "sensing": sensing}).draw(spec, rng, trunk_com_offset=shift).as_dict()
+    config = {**SUITE_WORLD, **MODEL_ERROR, **({"sensing": _ORACLE} if oracle else {})}
+    return WorldConfig.coerce(config).draw(spec, rng, trunk_com_offset=shift).as_dict()
 
 
 def _discriminating(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
@@ -213,8 +219,8 @@ def _discriminating(name: str, episodes: int, spec: RobotSpec, rng: np.random.Ge
     stand, walk = named_pattern(spec, "stand"), named_pattern(spec, "walk")
     walk_dur = round(walk.duration + 1.0, 3)
     lo, hi = _walk_window(walk)
-    estimated = name.endswith("-estimated")
-    base = name.removesuffix("-estimated")
+    oracle = name.endswith("-oracle")
+    base = name.removesuffix("-oracle")
 
     def add(pattern: str, duration: float, pushes: tuple = (), level: float | None = None,
             world: dict | None = None) -> None:
@@ -235,7 +241,7 @@ def _discriminating(name: str, episodes: int, spec: RobotSpec, rng: np.random.Ge
                 add("walk", walk_dur, (_push_dict(spec, walk, t, level, d, "Ns"),), level, world)
     elif base in ("stand-model-error", "walk-model-error"):
         for _ in range(episodes):
-            world = model_error_world(spec, rng, _ESTIMATED if estimated else None)
+            world = model_error_world(spec, rng, oracle)
             add("stand", 5.0, world=world) if base == "stand-model-error" else add("walk", walk_dur, world=world)
     elif base == "walk-soft-servo":
         for _ in range(episodes):
@@ -246,13 +252,13 @@ def _discriminating(name: str, episodes: int, spec: RobotSpec, rng: np.random.Ge
                 t, d = float(rng.uniform(1.0, 2.0)), float(rng.uniform(0, 2 * np.pi))
                 dur = round(float(rng.uniform(0.2, 1.0)), 3)
                 push = _push_dict(spec, stand, t, level * dur, d, "Ns", dur)
-                add("stand", 6.0, (push,), level)
+                add("stand", 6.0, (push,), level, _world(spec, SUITE_WORLD, rng))
     else:  # stand-slope
         for level in SLOPE_LEVELS:
             for _ in range(episodes):
                 rate, d = float(rng.uniform(2.0, 4.0)), float(rng.uniform(0.0, 360.0))
-                add("stand", 8.0, (), level, _world(spec, {"tilt_rate_deg_s": rate, "tilt_max_deg": level,
-                                                            "tilt_direction_deg": d}, rng))
+                add("stand", 8.0, (), level, _world(spec, {**SUITE_WORLD, "tilt_rate_deg_s": rate,
+                                                            "tilt_max_deg": level, "tilt_direction_deg": d}, rng))
     return out
 
 
