@@ -15,13 +15,15 @@ A model without this project's ``config.yml`` (e.g. trained by rl-zoo3) loads gi
 action mode: ``load_agent("ppo:model.zip", action_mode="residual", env_kwargs={...})``.
 
 Modules: :mod:`.config` (the typed run configuration), :mod:`.experiment` (one run: set
-up, learn, save), :mod:`.train` (the command line), :mod:`.hparams` (hyperparameter
-files), :mod:`.models` (algorithms, zero-initialised start), :mod:`.envs` (training envs),
-:mod:`.callbacks`, :mod:`.seeds`, :mod:`.files` (atomic run files), :mod:`.loading`.
+up, learn, save), :mod:`.train` (the command line), :mod:`.sweep` (seed sweeps,
+``--seeds 0,1,2``, locally or one Ray task per seed), :mod:`.hparams` (hyperparameter
+files), :mod:`.models` (algorithms, zero-initialised start), :mod:`.envs` (training envs;
+``--vec-env auto|dummy|subproc``), :mod:`.callbacks`, :mod:`.seeds`, :mod:`.files` (atomic
+run files), :mod:`.loading`.
 Importing this package does not import torch or SB3.
 
-Zero-initialised start (``zero_init: true``; the ``gains``, ``weights``,
-``gains_weights`` and ``residual`` modes)
+Zero-initialised start (``zero_init: true``; every balancer mode: ``gains``, ``weights``,
+``gains_weights``, ``residual``, ``joint_offset``, ``residual_joint_offset``)
     A zero action is the pure method (the balancer unchanged, bit for bit).  A fresh
     policy's mean-action layer (PPO ``policy.action_net``, SAC ``actor.mu``) has zero
     weights and zero bias, so its deterministic action is exactly 0 whatever the

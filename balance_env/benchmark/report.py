@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..controllers import CONTROLLERS
 from .suites import DISCRIMINATING_SUITES, level_unit
 
 __all__ = ["display_name", "markdown_table", "legend", "report", "comparison_table"]
@@ -145,12 +146,19 @@ def _sensing(summary: dict) -> str:
     return "estimated" if suite in DISCRIMINATING_SUITES and not suite.endswith("-oracle") else "oracle"
 
 
+def _ordered(controllers) -> list[str]:
+    """Open loop and the analytic controllers in :data:`CONTROLLERS` order (the pure
+    method, its variants, the best analytic one last), then the agents by name."""
+    order = {c: k for k, c in enumerate(CONTROLLERS)}
+    return sorted(controllers, key=lambda c: (0, order[c], "") if c in order else (1, 0, display_name(c)))
+
+
 def comparison_table(summaries: dict[str, dict]) -> str:
     """Suites × controllers: per cell the fall rate over the suite's scenarios and, for
     every controller but the reference, the paired Δ with its bootstrap 95 % interval
     and McNemar's p (**bold**: p < 0.01).  Envelope summaries are left out."""
     summaries = {s: v for s, v in summaries.items() if s != "envelope"}
-    ctrls = list(dict.fromkeys(c for v in summaries.values() for c in v["controllers"]))
+    ctrls = _ordered(dict.fromkeys(c for v in summaries.values() for c in v["controllers"]))
     names = _names(ctrls)
     groups = list(dict.fromkeys(b for v in summaries.values() for b in (v.get("seed_groups") or {})))
     refs = sorted({v.get("reference") for v in summaries.values() if v.get("reference")})
