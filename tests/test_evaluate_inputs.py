@@ -328,3 +328,20 @@ def test_an_output_path_that_is_a_file_is_an_error(capsys, tmp_path):
     (tmp_path / "f").write_text("x")
     rc, _, err = _main(capsys, "--controllers", "open_loop", "--out", str(tmp_path / "f" / "sub"))
     assert rc == 2 and "is not a folder" in err and "Traceback" not in err
+
+
+def test_add_controllers_bundled_adds_the_suites_own_pattern_agents(capsys, tmp_path):
+    """'bundled' expands per suite: the stand agents to a stand-* suite, the walk agents to
+    a walk-* suite, none twice; the comparison lists open loop and the analytic
+    controllers before the agents."""
+    out = tmp_path / "o"
+    rc = evaluate.main(["--suite", "stand-model-error", "--episodes", "1", "--workers", "1", "--no-plots",
+                        "--quiet", "--controllers", "cog_jacobian,open_loop", "--add-controllers", "bundled",
+                        "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    summary = json.loads((out / "stand-model-error" / "summary.json").read_text())
+    agents = [c for c in summary["controllers"] if c.startswith("ppo:")]
+    assert agents and all("stand" in a for a in agents)
+    from balance_env.benchmark.report import comparison_table
+    head = comparison_table({"stand-model-error": summary}).splitlines()[2]
+    assert head.index("open_loop") < head.index("cog_jacobian") < head.index(agents[0])
