@@ -150,6 +150,8 @@ def test_summaries_aggregate_the_seeds_of_a_configuration():
     from balance_env.benchmark.stats import seed_groups, summarize
     assert seed_groups(["a_seed0", "a_seed1", "a_seed10", "b_seed0", "cog_jacobian"]) == {
         "a": ["a_seed0", "a_seed1", "a_seed10"]}
+    sweep = ["ppo:runs/wjo/seed_1/final_model.zip", "ppo:runs/wjo/seed_0/final_model.zip", "ppo:runs/wjo/seed_2"]
+    assert seed_groups(sweep) == {"ppo:runs/wjo": [sweep[1], sweep[0], sweep[2]]}
     recs = []
     for i in range(6):
         recs.append({"controller": "cog_jacobian", "index": i, "fallen": i < 4, "level": 1.0,

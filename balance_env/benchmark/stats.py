@@ -223,13 +223,15 @@ def _levels_entry(recs: list[dict]) -> dict:
     return entry
 
 
-_SEED_SUFFIX = re.compile(r"^(?P<base>.+)_seed(?P<seed>\d+)$")
+# NAME_seed<k> (a bundled agent), or a sweep's RUN/seed_<k>[/model.zip] (train.py --seeds)
+_SEED_SUFFIX = re.compile(r"^(?P<base>.+?)[_/]seed_?(?P<seed>\d+)(?:/[^/]+\.zip)?/?$")
 
 
 def seed_groups(controllers) -> dict[str, list[str]]:
     """The controllers that are seeds of one configuration: names ending in
-    ``_seed<k>`` (e.g. ``ppo:walk_joint_offset_seed1``) grouped by the rest of the name,
-    for groups of at least two seeds."""
+    ``_seed<k>`` (e.g. ``ppo:walk_joint_offset_seed1``), or the run folders of one seed
+    sweep (``ppo:runs/walk_jo/seed_1`` or ``.../seed_1/final_model.zip``), grouped by the
+    rest of the name, for groups of at least two seeds."""
     groups: dict[str, list[str]] = {}
     for c in controllers:
         m = _SEED_SUFFIX.match(c)
