@@ -59,7 +59,8 @@ from .walking import walking_pattern
 from .world import REALISTIC_WORLD, WorldConfig, WorldSample, build_model, world_model
 
 __all__ = [
-    "ENV_VERSION", "STAND_ID", "STAND_ID_V0", "STAND_ID_V1", "WALK_ID", "WALK_ID_V0", "WALK_ID_V1", "WorldSample", "build_model",
+    "ENV_VERSION", "STAND_ID", "STAND_ID_V0", "STAND_ID_V1", "WALK_ID", "WALK_ID_V0", "WALK_ID_V1",
+    "REALISTIC_WORLD", "WorldSample", "build_model",
     "BalanceEnv", "BalanceEnvError", "Balancer", "BalancerConfig", "CONTROLLERS",
     "Controller", "OpenLoop", "Pattern", "PatternSample", "Push", "PushConfig", "RobotSpec", "RobotSpecError",
     "Rollout", "Simulation", "WorldConfig", "biped25", "from_mjcf", "hoap1", "make_controller", "named_pattern",

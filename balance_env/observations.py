@@ -160,6 +160,7 @@ class ObservationLayout:
             else:
                 # the record is the last tick's: from sample(tick - 1) towards sample(tick)
                 prev = pattern.sample(max(sim.tick - 1, 0))
-                o[s["cog_dx"]] = (np.asarray(record.dx) - (np.asarray(sample.com) - np.asarray(prev.com))) / sc["cog_dx"]
+                increment = np.asarray(sample.com) - np.asarray(prev.com)
+                o[s["cog_dx"]] = (np.asarray(record.dx) - increment) / sc["cog_dx"]
         if "last_action" in s:
             o[s["last_action"]] = 0.0 if last_action is None else last_action

@@ -57,7 +57,8 @@ from .robot_spec import RobotSpec
 from .sensing import SensingConfig
 from .sensors import Measurement
 
-__all__ = ["CONTACT_MODES", "RECOMMENDED_CONTACT", "REALISTIC_WORLD", "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample",
+__all__ = ["CONTACT_MODES", "RECOMMENDED_CONTACT", "REALISTIC_WORLD",
+           "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample",
            "build_model", "world_model", "noisy_measurement", "floor_gravity"]
 
 HOAP_JOINT_SPEED_LIMIT = 5.0
@@ -235,9 +236,9 @@ class WorldConfig:
         Draw order (a fixed value draws nothing): link masses (``nbody − 1`` uniforms,
         body 1 first), trunk COM offset (3), link COM offsets (``(nbody − 1) × 3``), then
         ``kp``, ``kv``, torque limit, speed limit, slope, slope direction, tilt rate,
-        tilt maximum, tilt direction, the direction of ``trunk_com_shift``.  ``mass_factors`` (``nbody`` positive numbers) and
-        ``trunk_com_offset`` (3 numbers, m) replace the first two draws (the benchmark's
-        fixed scenarios).  ``rng`` is needed only where something is drawn."""
+        tilt maximum, tilt direction, the direction of ``trunk_com_shift``.  ``mass_factors``
+        (``nbody`` positive numbers) and ``trunk_com_offset`` (3 numbers, m) replace the
+        first two draws (the benchmark's fixed scenarios).  ``rng`` is needed only where something is drawn."""
         if rng is None and self._draws(mass_factors is None, trunk_com_offset is None):
             raise BalanceEnvValueError("WorldConfig.draw needs an rng: this world draws random numbers "
                                        f"({self})")

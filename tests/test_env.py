@@ -483,7 +483,7 @@ def test_joint_offsets_are_bounded_and_act_on_the_servos_only(mode):
     rng = np.random.default_rng(1)
     n = spec.n_joints
     moved = False
-    for k in range(60):
+    for _ in range(60):
         a = rng.choice([-1.0, 1.0], size=env.action_space.shape)
         _, _, term, _, _ = env.step(a)
         theta_bal = env.controller.theta_ref

@@ -5,8 +5,8 @@ import pytest
 
 import balance_env
 from balance_env.env import BalanceEnv
-from balance_env.pushes import PushConfig, PushGenerator
 from balance_env.patterns import named_pattern
+from balance_env.pushes import PushConfig, PushGenerator
 from balance_env.randomization import TRAINING_WORLDS, WorldMixture, training_world
 from balance_env.world import REALISTIC_WORLD, WorldConfig
 

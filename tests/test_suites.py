@@ -54,7 +54,8 @@ def test_model_error_worlds_follow_the_stated_distribution():
         others = np.delete(off[1:], trunk - 1, axis=0)
         assert np.all(np.abs(others) <= 0.003) and np.all(np.abs(off[trunk, 2]) <= 0.003)
         assert abs(np.hypot(*off[trunk, :2]) - TRUNK_COM_SHIFT) <= 0.003 * np.sqrt(2) + 1e-12
-        assert w.sensing.mode == "estimated" and w.contact == "elliptic_noslip" and (w.kp_scale, w.kv_scale) == (1.0, 1.0)
+        assert w.sensing.mode == "estimated" and w.contact == "elliptic_noslip"
+        assert (w.kp_scale, w.kv_scale) == (1.0, 1.0)
         assert len(sc.pushes) == 1 and sc.pushes[0]["ratio"] == pytest.approx(sc.level)
 
 

@@ -36,7 +36,8 @@ Examples:
   python evaluate.py
   python evaluate.py --suite envelope --controllers open_loop,cog_jacobian --workers 2
   python evaluate.py --suite stand-levels --episodes 20 --resume
-  python evaluate.py --add-controllers cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,cog_jacobian_zmp,cog_jacobian_filtered,bundled
+  python evaluate.py --add-controllers \
+      cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,cog_jacobian_zmp,cog_jacobian_filtered,bundled
   python evaluate.py --suite walk-model-error,walk-model-error-oracle --episodes 200 --reference open_loop
   python evaluate.py --controllers cog_jacobian,ppo:stand_residual_ppo
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
