@@ -2,7 +2,8 @@
 
 Runs the current standing id (``--env``; default ``balance_env.STAND_ID``, kwargs as
 registered except ``pushes``) with a zero action in every action mode on one process/core,
-then Gymnasium's ``Humanoid-v5`` with random actions for reference, in the same run.  The real-time factor is simulated seconds per wall
+then Gymnasium's ``Humanoid-v5`` with random actions for reference, in the same run.  The
+real-time factor is simulated seconds per wall
 second.  Each figure is timed ``--repeats`` times (``--steps`` env steps each, after a
 warm-up); the median is reported with the slowest and fastest repeat, because a shared
 machine's timings wander by ±20 % from one second to the next.
