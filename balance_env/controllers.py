@@ -46,11 +46,12 @@ import numpy as np
 
 from .balancer import Balancer, BalancerConfig
 from .errors import BalanceEnvValueError
+from .options import real
 from .pattern import PatternSample
 from .robot import RobotSpec
 from .sensors import Measurement
 
-__all__ = ["CONTROLLERS", "Controller", "OpenLoop", "make_controller", "controller_config"]
+__all__ = ["CONTROLLERS", "Controller", "OpenLoop", "OffsetFilter", "make_controller", "controller_config"]
 
 
 @runtime_checkable
@@ -101,6 +102,40 @@ class OpenLoop:
         if theta_offset is None:
             return np.asarray(nxt.theta), None
         return np.clip(nxt.theta + theta_offset, self.spec.lower, self.spec.upper), None
+
+
+class OffsetFilter:
+    """A controller whose ``theta_offset`` (the joint-offset actions) is low-passed at
+    1 kHz before it reaches ``inner``: ``s += (dt/τ)(theta_offset − s)`` every tick, from
+    ``s = 0`` at reset.  An agent's offsets change every control period; unfiltered, that
+    is a step on every servo target each 10 ms, and white steps of 0.1° (std) already make
+    the open-loop walk fall in half the walks on HOAP-1 (README, the learned layer).  An
+    all-zero offset leaves ``s`` exactly zero, so a zero action stays the pure method bit
+    for bit.  Other attributes are the inner controller's."""
+
+    def __init__(self, inner: Controller, tau: float, dt: float = 0.001):
+        self.inner = inner
+        self.tau = real(tau, "action_filter", lo=0.0, lo_open=True, unit="s")
+        self._alpha = min(1.0, dt / self.tau)
+        self._state: np.ndarray | None = None
+
+    def reset(self, meas: Measurement, sample: PatternSample) -> None:
+        self._state = None
+        self.inner.reset(meas, sample)
+
+    def step(self, meas: Measurement, now: PatternSample, nxt: PatternSample,
+             theta_offset: np.ndarray | None = None, **kw: Any) -> tuple[np.ndarray, Any]:
+        if theta_offset is not None:
+            if self._state is None:
+                self._state = np.zeros(np.shape(theta_offset))
+            self._state += self._alpha * (theta_offset - self._state)
+            theta_offset = self._state
+        return self.inner.step(meas, now, nxt, theta_offset=theta_offset, **kw)
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "inner":  # not yet set (e.g. while unpickling)
+            raise AttributeError(name)
+        return getattr(self.inner, name)
 
 
 def controller_config(name: str) -> BalancerConfig | None:

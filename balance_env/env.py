@@ -48,7 +48,7 @@ import mujoco
 import numpy as np
 
 from .actions import ACTION_MODES, ActionMode, make_action_mode
-from .controllers import CONTROLLERS, Controller, make_controller
+from .controllers import CONTROLLERS, Controller, OffsetFilter, make_controller
 from .errors import BalanceEnvRuntimeError, BalanceEnvTypeError, BalanceEnvValueError
 from .observations import OBS_CLIP, OBSERVATION_SCALES, ObservationLayout
 from .options import finite_vector, positive_int, real
@@ -74,6 +74,7 @@ contact, estimated COG) and the observation extras."""
 
 _TICK = 0.001
 _RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
+_OFFSET_MODES = ("joint_offset", "residual_joint_offset", "joint_residual")
 
 
 class BalanceEnv(gym.Env):
@@ -101,6 +102,9 @@ class BalanceEnv(gym.Env):
         residual_scale: metres per tick of COG displacement at ``|a| = 1``.
         joint_residual_scale: radians at ``|a| = 1`` in ``joint_residual`` mode.
         joint_offset_scale: radians at ``|a| = 1`` in the ``joint_offset`` modes.
+        action_filter: τ (s) of a 1 kHz low-pass on the joint offsets of the
+            ``joint_offset``, ``residual_joint_offset`` and ``joint_residual`` modes
+            (:class:`balance_env.controllers.OffsetFilter`); 0 (default): none.
         observation_extras: extra observation entries (``"all"`` or names from
             :data:`balance_env.observations.OBSERVATION_EXTRAS`; default none).
         reward_weights: weights of the reward terms, overriding any of :data:`REWARD_TERMS`.
@@ -125,6 +129,7 @@ class BalanceEnv(gym.Env):
         residual_scale: float = 5e-5,
         joint_residual_scale: float = 0.1,
         joint_offset_scale: float = 0.1,
+        action_filter: float = 0.0,
         observation_extras: tuple[str, ...] | str = (),
         reward_weights: dict[str, float] | None = None,
         render_mode: str | None = None,
@@ -152,6 +157,7 @@ class BalanceEnv(gym.Env):
             raise BalanceEnvValueError(f"pattern has {self.pattern.theta.shape[1]} joints, "
                                        f"robot has {robot.n_joints}")
         self.controller_name = self._controller_of(self.action, controller)
+        self.action_filter = real(action_filter, "action_filter", lo=0.0, unit="s")
         self.n_sub, self.control_period = self._period_of(control_period)
         if episode_duration is None:
             episode_duration = self.pattern.duration + 1.0 if len(self.pattern) > 1 else 10.0
@@ -283,6 +289,8 @@ class BalanceEnv(gym.Env):
         if "pushes" in options:
             gen = None
         self.controller = make_controller(self.controller_name, spec)
+        if self.action_filter > 0 and self.action_mode in _OFFSET_MODES:
+            self.controller = OffsetFilter(self.controller, self.action_filter)
         self.rollout = Rollout(sim, self.controller, self.pattern, sense=self._measure, pushes=gen,
                                check_period=self.n_sub)
         for push, rec in options.get("pushes", ()):

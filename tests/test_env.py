@@ -563,3 +563,32 @@ def _cog_dx_without(a):
 def test_bad_observation_extras(extras, exc, match):
     with pytest.raises(exc, match=match):
         BalanceEnv(observation_extras=extras)
+
+
+@pytest.mark.parametrize("mode", ["joint_offset", "residual_joint_offset", "joint_residual"])
+def test_action_filter_keeps_zero_action_exact_and_smooths_the_offsets(mode):
+    """With action_filter the offsets reach the servos low-passed at 1 kHz: a zero action
+    is still bit for bit what it is without the filter, and a step of the action moves the
+    servo targets by 1 − e^(−t/τ) of the offset after t."""
+    trajectories = []
+    for tau in (0.0, 0.05):
+        env = BalanceEnv(action_mode=mode, pushes=None, action_filter=tau)
+        env.reset(seed=2)
+        env.push((0.5, 0.0, 0.0))
+        for _ in range(30):
+            env.step(np.zeros(env.action_space.shape))
+        trajectories.append(env.sim.data.qpos.copy())
+    assert np.array_equal(trajectories[0], trajectories[1])
+    env = BalanceEnv(action_mode=mode, pushes=None, action_filter=0.05, control_period=0.05)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape)
+    a[-1] = 1.0  # the last joint's offset: full scale
+    env.step(a)
+    spec = env.spec_robot
+    inner = env.controller.inner
+    base = inner.theta_ref[-1] if hasattr(inner, "theta_ref") else env.pattern.sample(env.sim.tick).theta[-1]
+    got = env.rollout.last_theta[-1] - base
+    want = 0.1 * (1 - (1 - 0.001 / 0.05) ** 50)  # 50 ticks of the discrete filter
+    assert np.clip(base + want, spec.lower[-1], spec.upper[-1]) - base == pytest.approx(got, abs=1e-12)
+    with pytest.raises(balance_env.BalanceEnvError, match="action_filter"):
+        BalanceEnv(action_mode=mode, action_filter=-1.0)
