@@ -25,6 +25,12 @@ action acts on the controller: :meth:`ActionMode.apply` sets the controller's kn
                    the mass-concentrated model ignores: swing the hips or arms for angular
                    momentum, stiffen or yield a joint, lean against a model error.
 ``residual_joint_offset``  both: the 3 COG residuals first, then the n joint offsets.
+``posture_offset`` n numbers: ``a · joint_offset_scale`` rad added to the pattern posture
+                   ``ᶜᵐᵈθ`` that phase 2 stays nearest to, so the feet and the COG
+                   displacement constraints still hold and the offset acts only in
+                   their null space (trunk, arms, and the legs' free directions).  Raw
+                   ``joint_offset`` on the legs tilts the soles: 0.003 rad held constant
+                   makes a third of the training walks fall (README).
 =================  ========================================================================
 
 Per joint rather than per group (trunk/hips, arms, legs): a group would tie, e.g., the
@@ -162,8 +168,19 @@ class _ResidualJointOffset(ActionMode):
                 "theta_offset": a[3:] * self.scales["joint_offset_scale"]}
 
 
+class _PostureOffset(ActionMode):
+    name = "posture_offset"
+
+    def size(self) -> int:
+        return self.n_joints
+
+    def apply(self, controller, a):
+        return {"posture_offset": a * self.scales["joint_offset_scale"]}
+
+
 _MODES: dict[str, type[ActionMode]] = {m.name: m for m in (_Gains, _Weights, _GainsWeights, _Residual,
-                                                           _JointResidual, _JointOffset, _ResidualJointOffset)}
+                                                           _JointResidual, _JointOffset, _ResidualJointOffset,
+                                                           _PostureOffset)}
 #: The action modes' names.
 ACTION_MODES = tuple(_MODES)
 

@@ -279,6 +279,7 @@ class Balancer:
         nxt: PatternSample,
         dx_residual: np.ndarray | None = None,
         theta_offset: np.ndarray | None = None,
+        posture_offset: np.ndarray | None = None,
     ) -> tuple[np.ndarray, BalancerRecord]:
         """One tick.  ``dx_residual`` (3,), if given, is added to phase 1's COG
         displacement before phase 2 (the residual action of the environment).
@@ -286,7 +287,11 @@ class Balancer:
         clipped to the joint limits, *after* phase 2: the balancer's own ʳᵉᶠθ (the
         state phase 2 integrates) is not changed by it, so the offset acts on the
         servos only and the balancer keeps running as without it; an all-zero offset
-        returns phase 2's ʳᵉᶠθ bit for bit (the joint-offset action)."""
+        returns phase 2's ʳᵉᶠθ bit for bit (the joint-offset action).
+        ``posture_offset`` (n, rad), if given, is added to the pattern's next angles
+        ``ᶜᵐᵈθ_{i+1}`` that phase 2 stays nearest to: the solve still meets the feet and
+        the COG-displacement constraints, so the offset moves the body only within their
+        null space (the posture-offset action); zero gives the same solve bit for bit."""
         cfg = self.config
         polygon = self.polygon(now) if self._need_polygon else None
         com_cmd = now.com
@@ -309,7 +314,8 @@ class Balancer:
         if dx_residual is not None:
             dx = dx + dx_residual
         support = nxt.support_foot
-        p2 = self.phase2.solve(self.theta_ref, nxt.theta, dx, support, nxt.feet)
+        theta_cmd = nxt.theta if posture_offset is None else nxt.theta + posture_offset
+        p2 = self.phase2.solve(self.theta_ref, theta_cmd, dx, support, nxt.feet)
         self.theta_ref = p2.theta_ref
         if self._tracking:  # the COG of ʳᵉᶠθ_{i+1}: that of θ_i plus what phase 2 realised
             self._kin = p2.com_kin + dx

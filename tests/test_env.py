@@ -592,3 +592,21 @@ def test_action_filter_keeps_zero_action_exact_and_smooths_the_offsets(mode):
     assert np.clip(base + want, spec.lower[-1], spec.upper[-1]) - base == pytest.approx(got, abs=1e-12)
     with pytest.raises(balance_env.BalanceEnvError, match="action_filter"):
         BalanceEnv(action_mode=mode, action_filter=-1.0)
+
+
+def test_posture_offset_keeps_the_soles_flat_where_joint_offset_tilts_them():
+    """A constant offset on both ankle rolls: as a raw joint offset it rolls the soles by
+    the offset; as a posture offset phase 2 keeps the feet constraints, so the soles stay
+    flat (within 0.1 of the offset) and the zero action is still exact (covered above)."""
+    tilts = {}
+    for mode in ("joint_offset", "posture_offset"):
+        env = BalanceEnv(action_mode=mode, pushes=None, observation_extras=("sole_tilt",))
+        env.reset(seed=0)
+        names = env.spec_robot.joint_names
+        a = np.zeros(env.action_space.shape)
+        a[[names.index("r_ankle_roll"), names.index("l_ankle_roll")]] = 0.5  # 0.05 rad
+        for _ in range(100):
+            obs, _, term, _, _ = env.step(a)
+            assert not term
+        tilts[mode] = np.max(np.abs(obs[env.observation_structure["sole_tilt"]][[0, 2]])) * 0.1
+    assert tilts["joint_offset"] > 0.02 and tilts["posture_offset"] < 0.005, tilts

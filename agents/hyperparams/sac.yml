@@ -73,6 +73,10 @@ balance_env/HOAP1Stand-v2-residual_joint_offset: &stand_residual_joint_offset
   <<: *sac_method
   n_timesteps: 2000000
   env_kwargs: *stand_training_worlds
+balance_env/HOAP1Stand-v2-posture_offset: &stand_posture_offset  # offsets in the null space of the feet/COG constraints
+  <<: *sac_method
+  n_timesteps: 2000000
+  env_kwargs: *stand_training_worlds
 balance_env/HOAP1Stand-v2-joint_residual: &stand_joint_residual
   <<: *sac_pure_rl
   env_kwargs: *stand_training_worlds
@@ -97,6 +101,10 @@ balance_env/HOAP1Walk-v2-joint_offset: &walk_joint_offset      # n joint offsets
     world: mixed
     pushes: {magnitude: [0.0, 2.0], unit: Ns, interval: [1.5, 8.5], max_pushes: 1}
 balance_env/HOAP1Walk-v2-residual_joint_offset: &walk_residual_joint_offset
+  <<: *sac_method
+  n_timesteps: 2000000
+  env_kwargs: *walk_training_worlds
+balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the null space of the feet/COG constraints
   <<: *sac_method
   n_timesteps: 2000000
   env_kwargs: *walk_training_worlds
