@@ -136,25 +136,28 @@ class _Residual(ActionMode):
         return {"dx_residual": a * self.scales["residual_scale"]}
 
 
-class _JointResidual(ActionMode):
+class _PerJoint(ActionMode):
+    """n numbers, one per joint: ``a * scales[scale]`` handed to the controller as ``keyword``."""
+
+    keyword = ""
+    scale = ""
+
+    def size(self) -> int:
+        return self.n_joints
+
+    def apply(self, controller, a):
+        return {self.keyword: a * self.scales[self.scale]}
+
+
+class _JointResidual(_PerJoint):
     name = "joint_residual"
     uses_balancer = False
-
-    def size(self) -> int:
-        return self.n_joints
-
-    def apply(self, controller, a):
-        return {"theta_offset": a * self.scales["joint_residual_scale"]}
+    keyword, scale = "theta_offset", "joint_residual_scale"
 
 
-class _JointOffset(ActionMode):
+class _JointOffset(_PerJoint):
     name = "joint_offset"
-
-    def size(self) -> int:
-        return self.n_joints
-
-    def apply(self, controller, a):
-        return {"theta_offset": a * self.scales["joint_offset_scale"]}
+    keyword, scale = "theta_offset", "joint_offset_scale"
 
 
 class _ResidualJointOffset(ActionMode):
@@ -168,14 +171,9 @@ class _ResidualJointOffset(ActionMode):
                 "theta_offset": a[3:] * self.scales["joint_offset_scale"]}
 
 
-class _PostureOffset(ActionMode):
+class _PostureOffset(_PerJoint):
     name = "posture_offset"
-
-    def size(self) -> int:
-        return self.n_joints
-
-    def apply(self, controller, a):
-        return {"posture_offset": a * self.scales["joint_offset_scale"]}
+    keyword, scale = "posture_offset", "joint_offset_scale"
 
 
 _MODES: dict[str, type[ActionMode]] = {m.name: m for m in (_Gains, _Weights, _GainsWeights, _Residual,

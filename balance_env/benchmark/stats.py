@@ -76,6 +76,14 @@ def mcnemar_p(b: int, c: int) -> float:
     return float(binomtest(b, b + c, 0.5).pvalue)
 
 
+def _strata_groups(strata: Any, n: int) -> list[np.ndarray]:
+    """The scenario indices of each stratum (one stratum if ``strata`` is None)."""
+    labels = np.zeros(n, dtype=np.int64) if strata is None else np.unique(np.asarray(strata), return_inverse=True)[1]
+    if labels.shape != (n,):
+        raise BalanceEnvValueError(f"strata must give one label per scenario ({n}), got shape {labels.shape}")
+    return [np.flatnonzero(labels == g) for g in range(int(labels.max()) + 1)]
+
+
 def paired_difference(falls: Any, reference_falls: Any, strata: Any = None, *,
                       resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0, confidence: float = 0.95) -> dict:
     """The paired comparison of two controllers on the same scenarios.
@@ -103,10 +111,7 @@ def paired_difference(falls: Any, reference_falls: Any, strata: Any = None, *,
         out["ci95"] = [0.0, 0.0]
         return out
     d = x.astype(np.int64) - y.astype(np.int64)
-    labels = np.zeros(n, dtype=np.int64) if strata is None else np.unique(np.asarray(strata), return_inverse=True)[1]
-    if labels.shape != (n,):
-        raise BalanceEnvValueError(f"strata must give one label per scenario ({n}), got shape {labels.shape}")
-    groups = [np.flatnonzero(labels == g) for g in range(int(labels.max()) + 1)]
+    groups = _strata_groups(strata, n)
     rng = np.random.default_rng(int(seed))
     sums = np.empty(resamples, dtype=np.int64)
     for start in range(0, resamples, _CHUNK):
@@ -153,10 +158,7 @@ def seed_aggregate(falls_by_seed: Any, reference_falls: Any, strata: Any = None,
         out.update(ci95=[0.0, 0.0], p=1.0)
         return out
     d = x.astype(np.int64) - y.astype(np.int64)[None, :]
-    labels = np.zeros(n, dtype=np.int64) if strata is None else np.unique(np.asarray(strata), return_inverse=True)[1]
-    if labels.shape != (n,):
-        raise BalanceEnvValueError(f"strata must give one label per scenario ({n}), got shape {labels.shape}")
-    groups = [np.flatnonzero(labels == g) for g in range(int(labels.max()) + 1)]
+    groups = _strata_groups(strata, n)
     rng = np.random.default_rng(int(seed))
     means = np.empty(resamples)
     for start in range(0, resamples, _CHUNK):
