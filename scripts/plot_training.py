@@ -1,6 +1,7 @@
 """Training curves of a train.py run folder, as a PNG.
 
-Reads RUN/progress.csv (SB3's CSV log, written next to the TensorBoard events) and
+Reads RUN/progress.csv (SB3's CSV log, written next to the TensorBoard events, with the
+segments of resumed runs merged: balance_env.agents.curves) and
 plots the mean episode return and length, the rollout fall rate (1 − success rate),
 the mean COG error and the held-out evaluation fall rate when present.
 
@@ -10,8 +11,9 @@ the mean COG error and the held-out evaluation fall rate when present.
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
+
+from balance_env.agents.curves import progress_segments, read_progress
 
 from balance_env.plots import _plt, save_figure
 
@@ -24,31 +26,14 @@ PANELS = [
 ]
 
 
-def read_progress(path: Path) -> dict[str, list[tuple[float, float]]]:
-    out: dict[str, list[tuple[float, float]]] = {}
-    with open(path) as f:
-        for row in csv.DictReader(f):
-            step = row.get("time/total_timesteps")
-            if not step:
-                continue
-            for k, v in row.items():
-                if v not in ("", None):
-                    try:
-                        out.setdefault(k, []).append((float(step), float(v)))
-                    except ValueError:
-                        pass
-    return out
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path, help="a train.py run folder (holding progress.csv)")
     ap.add_argument("--out", type=Path, default=None, help="PNG path (default RUN/training_curves.png)")
     args = ap.parse_args(argv)
-    src = args.run / "progress.csv"
-    if not src.is_file():
+    if not progress_segments(args.run):
         raise SystemExit(f"no progress.csv in {args.run}")
-    data = read_progress(src)
+    data = read_progress(args.run)  # resumed segments (progress_resume<k>.csv) merged
     panels = [p for p in PANELS if p[0] in data]
     plt = _plt()
     fig, axes = plt.subplots(len(panels), 1, figsize=(6.5, 1.9 * len(panels)), sharex=True, squeeze=False)

@@ -1,0 +1,155 @@
+"""Learning curves of train.py runs and seed sweeps: the held-out evaluation fall rate
+against environment steps, per seed, with the zero-action reference on the same
+evaluation episodes.
+
+A run's SB3 CSV log is split in segments when it is resumed (``progress.csv``, then
+``progress_resume1.csv``, ...).  A resume continues from the latest checkpoint, which
+may be older than the last logged row, so the steps after it are logged twice;
+:func:`read_progress` keeps the later segment's rows (the ones the model that goes on
+saw) and drops the earlier segment's from the resume step on.
+
+The evaluation (:class:`~balance_env.agents.callbacks.SeededEvalCallback`) reseeds the
+eval env with the run's ``seeds.eval_env`` before every evaluation, so each point of a
+curve is the same ``eval_episodes`` episodes (the training distribution, seeds disjoint
+from training and from the suites').  :func:`zero_action_reference` runs the zero
+action on exactly those episodes: for the balancer modes that is the balancer inside
+the env alone (the start of a zero-initialised run), for ``joint_residual`` the open
+loop pattern.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .config import ConfigError, RunConfig
+from .files import CONFIG_NAME
+from .sweep import SWEEP_NAME
+
+__all__ = ["progress_segments", "read_progress", "eval_curve", "runs_of", "zero_action_reference",
+           "curve_rows", "steps_to_fall_rate"]
+
+_SEGMENT = re.compile(r"^progress(?:_resume(\d+))?\.csv$")
+_SEED_DIR = re.compile(r"^seed_(\d+)$")
+
+
+def progress_segments(run: str | Path) -> list[Path]:
+    """The run's CSV logs in the order they were written."""
+    run = Path(run)
+    found = []
+    for p in run.glob("progress*.csv"):
+        m = _SEGMENT.match(p.name)
+        if m:
+            found.append((int(m.group(1) or 0), p))
+    return [p for _, p in sorted(found)]
+
+
+def read_progress(run: str | Path) -> dict[str, list[tuple[int, float]]]:
+    """Every logged key of the run → ``[(step, value), ...]`` in step order, resumed
+    segments merged (see the module's docstring)."""
+    merged: dict[str, list[tuple[int, float]]] = {}
+    for path in progress_segments(run):
+        rows: dict[str, list[tuple[int, float]]] = {}
+        first = None
+        with open(path, newline="") as f:
+            for row in csv.DictReader(f):
+                step_s = row.get("time/total_timesteps")
+                if not step_s:
+                    continue
+                step = int(float(step_s))
+                first = step if first is None else min(first, step)
+                for k, v in row.items():
+                    if k is None or v in ("", None):
+                        continue
+                    try:
+                        rows.setdefault(k, []).append((step, float(v)))
+                    except ValueError:
+                        pass
+        if first is None:
+            continue
+        # a resume starts one rollout after its checkpoint: rows of the earlier segments
+        # from that rollout on belong to the abandoned continuation
+        for k in merged:
+            merged[k] = [(s, v) for s, v in merged[k] if s < first]
+        for k, pts in rows.items():
+            merged.setdefault(k, []).extend(pts)
+    return {k: sorted(v) for k, v in merged.items() if v}
+
+
+def eval_curve(run: str | Path) -> list[tuple[int, float]]:
+    """``[(step, eval fall rate), ...]`` of a run (empty before its first evaluation)."""
+    return read_progress(run).get("eval/fall_rate", [])
+
+
+def runs_of(path: str | Path) -> list[tuple[int, Path]]:
+    """``[(seed, run folder), ...]``: the seeds of a sweep folder (``sweep.yml`` and
+    ``seed_<k>/``), or the one run a run folder is (its config's seed)."""
+    path = Path(path)
+    if (path / SWEEP_NAME).is_file():
+        out = []
+        for d in path.iterdir():
+            m = _SEED_DIR.match(d.name)
+            if m and d.is_dir() and (d / CONFIG_NAME).is_file():
+                out.append((int(m.group(1)), d))
+        if not out:
+            raise ConfigError(f"sweep folder {path} has no seed_<k>/ run with a {CONFIG_NAME}")
+        return sorted(out)
+    if (path / CONFIG_NAME).is_file():
+        return [(_config(path).seed, path)]
+    raise ConfigError(f"{path} is neither a train.py run folder ({CONFIG_NAME}) nor a sweep ({SWEEP_NAME})")
+
+
+def _config(run: Path) -> RunConfig:
+    import yaml
+
+    with open(Path(run) / CONFIG_NAME) as f:
+        return RunConfig.from_dict(yaml.safe_load(f), where=str(Path(run) / CONFIG_NAME))
+
+
+def zero_action_reference(run: str | Path, episodes: int | None = None) -> dict:
+    """The zero action on the run's own evaluation episodes (same env, kwargs, seed and
+    count as its ``eval/fall_rate``): ``{"fall_rate", "falls", "episodes", "seed"}``.
+    The zero action needs neither the policy nor the normalisation statistics."""
+    import gymnasium as gym
+
+    import balance_env  # noqa: F401  (registers the ids)
+
+    cfg = _config(Path(run))
+    seeds = cfg.seeds if "eval_env" in cfg.seeds else cfg.validate().seeds
+    n = int(episodes if episodes is not None else cfg.training.eval_episodes)
+    if n < 1:
+        raise ConfigError(f"episodes must be >= 1, got {n}")
+    env = gym.make(cfg.env_id, action_mode=cfg.action_mode, **cfg.env_kwargs)
+    falls = 0
+    try:
+        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+        env.reset(seed=int(seeds["eval_env"]))
+        for i in range(n):
+            if i:
+                env.reset()
+            done, info = False, {}
+            while not done:
+                _, _, term, trunc, info = env.step(zero)
+                done = term or trunc
+            falls += bool(info.get("fallen", False))
+    finally:
+        env.close()
+    return {"fall_rate": falls / n, "falls": falls, "episodes": n, "seed": int(seeds["eval_env"])}
+
+
+def curve_rows(path: str | Path, label: str | None = None) -> list[dict]:
+    """Long-format rows ``{config, seed, step, eval_fall_rate}`` of a run or sweep."""
+    label = label or Path(path).name
+    return [{"config": label, "seed": seed, "step": step, "eval_fall_rate": rate}
+            for seed, run in runs_of(path) for step, rate in eval_curve(run)]
+
+
+def steps_to_fall_rate(curve: list[tuple[int, float]], level: float) -> int | None:
+    """The first step at which the curve is at or below ``level`` (None if never)."""
+    for step, rate in curve:
+        if rate <= level:
+            return step
+    return None

@@ -1,0 +1,108 @@
+"""Bundle one seed of a finished train.py sweep as a pretrained agent, chosen by the rule
+fixed before the results were known: the **median seed** by the final held-out
+``eval/fall_rate`` (the last evaluation of each seed's run, on its training
+distribution's held-out episodes), i.e. the middle element of the seeds sorted by
+(final fall rate, seed number).
+
+    python scripts/bundle_agent.py runs/walk_posture_offset --name walk_posture_offset_ppo
+
+writes ``agents/pretrained/<name>_seed<k>/``: ``model.zip`` (the run's final model),
+``vecnormalize.pkl``, ``config.yml``, ``result.yml``, ``progress.csv`` (the merged CSV
+log), ``training_curves.png`` and ``selection.yml`` (the rule, every seed's final fall
+rate and step, the chosen seed, the sweep's command).  ``ppo:<name>_seed<k>`` then
+loads it, and the benchmark aggregates agents named ``*_seed<k>`` per configuration.
+Refuses a sweep whose seeds have not all finished (``result.yml`` status ``completed``)
+or have different final evaluation steps, and an existing target (``--force`` replaces
+it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from balance_env.agents.curves import eval_curve, read_progress, runs_of  # noqa: E402
+from balance_env.agents.files import dump_yaml  # noqa: E402
+from balance_env.agents.loading import PRETRAINED_DIR  # noqa: E402
+
+RULE = ("median seed by the final held-out eval/fall_rate: the middle element of the seeds sorted by "
+        "(final fall rate, seed)")
+
+
+def choose(sweep: Path) -> tuple[int, Path, list[dict]]:
+    rows = []
+    for seed, run in runs_of(sweep):
+        result = yaml.safe_load((run / "result.yml").read_text()) if (run / "result.yml").is_file() else {}
+        if (result or {}).get("status") != "completed":
+            raise SystemExit(f"{run}: not finished (result.yml status {(result or {}).get('status')!r}); "
+                             f"resume the sweep first: train.py --resume {sweep}")
+        curve = eval_curve(run)
+        if not curve:
+            raise SystemExit(f"{run}: no eval/fall_rate logged")
+        rows.append({"seed": seed, "run": str(run), "final_step": curve[-1][0], "final_fall_rate": curve[-1][1],
+                     "num_timesteps": result.get("num_timesteps"), "wall_time_s": result.get("wall_time_s")})
+    if len({r["final_step"] for r in rows}) != 1:
+        raise SystemExit(f"the seeds' last evaluations are at different steps: "
+                         f"{ {r['seed']: r['final_step'] for r in rows} }")
+    ordered = sorted(rows, key=lambda r: (r["final_fall_rate"], r["seed"]))
+    pick = ordered[(len(ordered) - 1) // 2]
+    return pick["seed"], Path(pick["run"]), rows
+
+
+def write_progress(run: Path, path: Path) -> None:
+    data = read_progress(run)
+    steps = sorted({s for pts in data.values() for s, _ in pts})
+    keys = ["time/total_timesteps"] + sorted(k for k in data if k != "time/total_timesteps")
+    table = {k: dict(v) for k, v in data.items()}
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        for s in steps:
+            w.writerow([s] + [table[k].get(s, "") for k in keys[1:]])
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sweep", type=Path, help="a finished train.py seed sweep folder (sweep.yml, seed_<k>/)")
+    ap.add_argument("--name", required=True, help="configuration name; the agent is <name>_seed<k>")
+    ap.add_argument("--dest", type=Path, default=PRETRAINED_DIR, help="folder of the bundled agents")
+    ap.add_argument("--force", action="store_true", help="replace an existing bundled agent of that name")
+    args = ap.parse_args(argv)
+    seed, run, rows = choose(args.sweep)
+    target = args.dest / f"{args.name}_seed{seed}"
+    if target.exists() and not args.force:
+        raise SystemExit(f"{target} exists; pass --force to replace it")
+    sweep_manifest = yaml.safe_load((args.sweep / "sweep.yml").read_text())
+    with tempfile.TemporaryDirectory(dir=args.dest) as tmp:
+        tmp = Path(tmp)
+        shutil.copy2(run / "final_model.zip", tmp / "model.zip")
+        for name in ("vecnormalize.pkl", "config.yml", "result.yml"):
+            shutil.copy2(run / name, tmp / name)
+        write_progress(run, tmp / "progress.csv")
+        (tmp / "selection.yml").write_text(dump_yaml({
+            "rule": RULE, "chosen_seed": seed, "sweep": str(args.sweep), "command": sweep_manifest.get("command"),
+            "seeds": rows}))
+        from plot_training import main as plot_main  # scripts/ is on sys.path when run as a script
+
+        plot_main([str(tmp), "--out", str(tmp / "training_curves.png")])
+        if target.exists():
+            shutil.rmtree(target)
+        tmp.rename(target)
+        tmp.mkdir()  # so that TemporaryDirectory's cleanup finds its folder
+    for r in sorted(rows, key=lambda r: r["seed"]):
+        mark = "  <- bundled" if r["seed"] == seed else ""
+        print(f"seed {r['seed']}: final eval fall rate {r['final_fall_rate']:.3f} at step {r['final_step']}{mark}")
+    print(f"wrote {target}")
+
+
+if __name__ == "__main__":
+    main()

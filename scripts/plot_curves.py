@@ -1,0 +1,108 @@
+"""Learning curves of one or more train.py sweeps (or runs), side by side: the held-out
+evaluation fall rate against environment steps, one thin line per seed, the seed mean in
+bold, and (``--reference``) the zero action on the same evaluation episodes dashed.
+
+    python scripts/plot_curves.py posture_offset=runs/walk_posture_offset \\
+        joint_residual=runs/walk_joint_residual --reference \\
+        --out docs/learning_curves.png --json docs/learning_curves.json
+
+Each argument is ``LABEL=PATH`` (or a PATH, labelled by its folder name).  The JSON holds
+every point of every curve, the zero-action references and, per seed, the final fall
+rate and the first step at or below the reference (see agents/curves.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from balance_env.agents.curves import eval_curve, runs_of, steps_to_fall_rate, zero_action_reference  # noqa: E402
+
+from balance_env.plots import _plt, save_figure  # noqa: E402
+
+
+def parse_source(s: str) -> tuple[str, Path]:
+    if "=" in s:
+        label, _, path = s.partition("=")
+        if not label:
+            raise SystemExit(f"empty label in {s!r}; expected LABEL=PATH")
+        return label, Path(path)
+    return Path(s).name, Path(s)
+
+
+def collect(sources: list[tuple[str, Path]], reference: bool) -> dict:
+    out = {}
+    for label, path in sources:
+        seeds = {}
+        for seed, run in runs_of(path):
+            curve = eval_curve(run)
+            entry = {"run": str(run), "curve": [[int(s), float(r)] for s, r in curve],
+                     "final_step": curve[-1][0] if curve else None,
+                     "final_fall_rate": curve[-1][1] if curve else None}
+            if reference:
+                ref = zero_action_reference(run)
+                entry["zero_action"] = ref
+                entry["steps_to_zero_action_level"] = steps_to_fall_rate(curve, ref["fall_rate"])
+            seeds[str(seed)] = entry
+        out[label] = {"path": str(path), "seeds": seeds}
+    return out
+
+
+def plot(data: dict, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, (label, d) in enumerate(data.items()):
+        c = colours[i % len(colours)]
+        curves = [s["curve"] for s in d["seeds"].values() if s["curve"]]
+        for cv in curves:
+            xs, ys = zip(*cv)
+            ax.plot(xs, ys, color=c, alpha=0.35, lw=0.8)
+        if curves:
+            common = sorted(set.intersection(*[{x for x, _ in cv} for cv in curves]))
+            if common:
+                mean = [np.mean([dict(cv)[x] for cv in curves]) for x in common]
+                ax.plot(common, mean, color=c, lw=2.0, label=f"{label} ({len(curves)} seeds)")
+        refs = [s["zero_action"]["fall_rate"] for s in d["seeds"].values() if "zero_action" in s]
+        if refs:
+            ax.axhline(float(np.mean(refs)), color=c, ls="--", lw=1.0,
+                       label=f"{label}: zero action ({np.mean(refs):.2f})")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("eval fall rate (held-out episodes)")
+    ax.set_ylim(-0.03, 1.03)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    save_figure(fig, path)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sources", nargs="+", help="LABEL=PATH or PATH: a sweep folder or a train.py run folder")
+    ap.add_argument("--reference", action="store_true",
+                    help="also run the zero action on each seed's evaluation episodes (costs simulation time)")
+    ap.add_argument("--out", type=Path, default=Path("learning_curves.png"), help="PNG path")
+    ap.add_argument("--json", type=Path, default=None, help="also write the curves and references here")
+    args = ap.parse_args(argv)
+    data = collect([parse_source(s) for s in args.sources], args.reference)
+    plot(data, args.out)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        tmp.replace(args.json)
+    for label, d in data.items():
+        for seed, s in d["seeds"].items():
+            ref = s.get("zero_action")
+            print(f"{label} seed {seed}: {len(s['curve'])} evaluations, last {s['final_fall_rate']} at step "
+                  f"{s['final_step']}" + (f"; zero action {ref['fall_rate']:.2f} ({ref['falls']}/{ref['episodes']})"
+                                          if ref else ""))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""Learning curves (agents/curves.py, scripts/plot_curves.py): resumed CSV segments merge
+without counting a step twice, sweeps expand to their seeds, and the zero-action
+reference is exactly the evaluation a policy that never moves from zero logs."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from balance_env.agents.config import ConfigError
+from balance_env.agents.curves import (
+    eval_curve,
+    progress_segments,
+    read_progress,
+    runs_of,
+    steps_to_fall_rate,
+    zero_action_reference,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SUB_ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+HEADER = "time/total_timesteps,rollout/ep_rew_mean,eval/fall_rate\n"
+
+
+def _csv(path: Path, rows: list[tuple[int, str, str]]) -> None:
+    path.write_text(HEADER + "".join(f"{s},{r},{e}\n" for s, r, e in rows))
+
+
+def test_resumed_segments_merge_without_double_counting(tmp_path):
+    _csv(tmp_path / "progress.csv", [(100, "1", ""), (200, "2", "0.5"), (300, "3", ""), (400, "4", "0.4")])
+    # resumed from the checkpoint at 250: its first rollout ends at 350
+    _csv(tmp_path / "progress_resume1.csv", [(350, "5", ""), (450, "6", "0.3")])
+    _csv(tmp_path / "progress_resume2.csv", [(550, "7", "0.2")])
+    (tmp_path / "progress_other.csv").write_text(HEADER + "999,9,0.0\n")  # not a segment name
+    assert [p.name for p in progress_segments(tmp_path)] == ["progress.csv", "progress_resume1.csv",
+                                                             "progress_resume2.csv"]
+    data = read_progress(tmp_path)
+    assert data["rollout/ep_rew_mean"] == [(100, 1.0), (200, 2.0), (300, 3.0), (350, 5.0), (450, 6.0), (550, 7.0)]
+    assert eval_curve(tmp_path) == [(200, 0.5), (450, 0.3), (550, 0.2)]  # 400 belonged to the abandoned run
+    assert steps_to_fall_rate(eval_curve(tmp_path), 0.3) == 450
+    assert steps_to_fall_rate(eval_curve(tmp_path), 0.1) is None
+
+
+def test_runs_of_expands_a_sweep_and_rejects_other_folders(tmp_path):
+    (tmp_path / "sweep.yml").write_text("kind: train.py seed sweep\n")
+    for s in (2, 0, 10):
+        (tmp_path / f"seed_{s}").mkdir()
+        (tmp_path / f"seed_{s}" / "config.yml").write_text("{}\n")
+    (tmp_path / "seed_x").mkdir()
+    (tmp_path / "seed_5").mkdir()  # no config: not a run
+    assert [(s, p.name) for s, p in runs_of(tmp_path)] == [(0, "seed_0"), (2, "seed_2"), (10, "seed_10")]
+    with pytest.raises(ConfigError, match="neither a train.py run folder"):
+        runs_of(tmp_path / "seed_x")
+
+
+@pytest.fixture(scope="module")
+def frozen_run(tmp_path_factory):
+    """A PPO run whose learning rate is 0: the zero-initialised policy never moves, so
+    every evaluation it logs is the zero action's.  Pushes of up to 2.5 J_cap early in a
+    1 s stand episode make some evaluation episodes fall and others not."""
+    out = tmp_path_factory.mktemp("frozen") / "run"
+    kwargs = {"episode_duration": 1.0,
+              "pushes": {"magnitude": [0.5, 2.5], "unit": "jcap", "interval": [0.1, 0.2], "max_pushes": 1}}
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), "--algo", "ppo", "--env", "balance_env/HOAP1Stand-v2",
+         "--action-mode", "posture_offset", "--n-envs", "1", "--timesteps", "512", "--hyperparams", "n_steps=128",
+         "batch_size=64", "n_epochs=1", "learning_rate=0.0", "--env-kwargs", json.dumps(kwargs),
+         "--eval-freq", "256", "--eval-episodes", "6", "--checkpoint-freq", "0", "--out", str(out),
+         "--no-progress", "--verbose", "0"],
+        cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_zero_action_reference_is_the_frozen_policys_evaluation(frozen_run):
+    curve = eval_curve(frozen_run)
+    assert [s for s, _ in curve] == [256, 512]
+    ref = zero_action_reference(frozen_run)
+    assert ref["episodes"] == 6 and ref["seed"] == yaml.safe_load((frozen_run / "config.yml").read_text())[
+        "seeds"]["eval_env"]
+    assert 0 < ref["falls"] < 6  # the check can tell a wrong seed or episode count apart
+    assert all(rate == ref["fall_rate"] for _, rate in curve)
+    other = zero_action_reference(frozen_run, episodes=3)
+    assert other["episodes"] == 3 and other["falls"] <= ref["falls"]
+    with pytest.raises(ConfigError, match="episodes must be >= 1"):
+        zero_action_reference(frozen_run, episodes=0)
+
+
+def test_plot_curves_script_writes_png_and_json(frozen_run, tmp_path):
+    png, js = tmp_path / "c.png", tmp_path / "c.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), f"frozen={frozen_run}",
+                           "--out", str(png), "--json", str(js)], cwd=ROOT, env=SUB_ENV, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(js.read_text())
+    seed = next(iter(data["frozen"]["seeds"].values()))
+    assert seed["curve"] == [[s, r] for s, r in eval_curve(frozen_run)] and seed["final_step"] == 512
+    assert png.stat().st_size > 1000 and "frozen seed 0: 2 evaluations" in proc.stdout
+
+
+def _fake_sweep(frozen_run: Path, root: Path, finals: dict[int, float]) -> Path:
+    """A sweep folder of copies of the frozen run whose last evaluation reads ``finals``."""
+    sweep = root / "sweep"
+    sweep.mkdir()
+    (sweep / "sweep.yml").write_text("kind: train.py seed sweep\ncommand: train.py --seeds 0,1,2\n")
+    for seed, final in finals.items():
+        run = sweep / f"seed_{seed}"
+        shutil.copytree(frozen_run, run)
+        lines = (run / "progress.csv").read_text().splitlines()
+        header = lines[0].split(",")
+        col = header.index("eval/fall_rate")
+        last = max(i for i, ln in enumerate(lines[1:], 1) if ln.split(",")[col])
+        cells = lines[last].split(",")
+        cells[col] = repr(final)
+        lines[last] = ",".join(cells)
+        (run / "progress.csv").write_text("\n".join(lines) + "\n")
+    return sweep
+
+
+def test_bundle_agent_takes_the_median_seed_and_loads(frozen_run, tmp_path):
+    from balance_env.agents import load_agent
+
+    sweep = _fake_sweep(frozen_run, tmp_path, {0: 0.5, 1: 0.1, 2: 0.3})
+    dest = tmp_path / "pretrained"
+    dest.mkdir()
+    cmd = [sys.executable, str(ROOT / "scripts" / "bundle_agent.py"), str(sweep), "--name", "cfg", "--dest", str(dest)]
+    proc = subprocess.run(cmd, cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    target = dest / "cfg_seed2"  # sorted (0.1, s1), (0.3, s2), (0.5, s0): the middle one
+    assert sorted(p.name for p in dest.iterdir()) == ["cfg_seed2"]
+    assert {p.name for p in target.iterdir()} == {"model.zip", "vecnormalize.pkl", "config.yml", "result.yml",
+                                                  "progress.csv", "training_curves.png", "selection.yml"}
+    sel = yaml.safe_load((target / "selection.yml").read_text())
+    assert sel["chosen_seed"] == 2 and [r["final_fall_rate"] for r in sel["seeds"]] == [0.5, 0.1, 0.3]
+    assert eval_curve(target)[-1] == (512, 0.3)
+    agent = load_agent(f"ppo:{target / 'model.zip'}")
+    assert agent.action_mode == "posture_offset" and agent.vecnormalize is not None
+    again = subprocess.run(cmd, cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
+    assert again.returncode != 0 and "exists; pass --force" in again.stderr
+
+    # ties go by seed number, and an unfinished seed is refused
+    (tmp_path / "t").mkdir()
+    tied = _fake_sweep(frozen_run, tmp_path / "t", {0: 0.2, 1: 0.2, 2: 0.4})
+    from importlib import util
+
+    spec = util.spec_from_file_location("bundle_agent", ROOT / "scripts" / "bundle_agent.py")
+    mod = util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.choose(tied)[0] == 1
+    (tied / "seed_0" / "result.yml").write_text("status: interrupted\n")
+    with pytest.raises(SystemExit, match="not finished"):
+        mod.choose(tied)
