@@ -156,3 +156,27 @@ def test_bundle_agent_takes_the_median_seed_and_loads(frozen_run, tmp_path):
     (tied / "seed_0" / "result.yml").write_text("status: interrupted\n")
     with pytest.raises(SystemExit, match="not finished"):
         mod.choose(tied)
+
+
+def test_headline_table_aggregates_seeds_against_both_references(tmp_path):
+    """Synthetic episodes: the pure method falls in 20 of 40, the base controller in 10,
+    the two seeds of a configuration in 2 and 4 (subsets of the base's falls)."""
+    from importlib import util
+
+    spec = util.spec_from_file_location("headline_table", ROOT / "scripts" / "headline_table.py")
+    mod = util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    suite = tmp_path / "walk-soft-servo"
+    suite.mkdir()
+    falls = {"open_loop": set(range(5)), "cog_jacobian": set(range(20)), "cog_jacobian_robust": set(range(10)),
+             "ppo:runs/cfg/seed_0/final_model.zip": {0, 1}, "ppo:runs/cfg/seed_1/final_model.zip": {0, 1, 2, 3}}
+    with open(suite / "episodes.jsonl", "w") as f:
+        for c, fallen in falls.items():
+            for i in range(40):
+                f.write(json.dumps({"controller": c, "index": i, "level": None, "fallen": i in fallen}) + "\n")
+    text, data = mod.table(tmp_path, ["walk-soft-servo"], [("cfg", "ppo:runs/cfg", "cog_jacobian_robust")])
+    d = data["walk-soft-servo"]["cfg"]
+    assert d["falls"] == [2, 4] and d["n"] == 40
+    assert d["vs_pure"]["delta"] == pytest.approx(-0.425) and d["vs_pure"]["p"] < 0.01 and d["target_met"]
+    assert d["vs_over"]["delta"] == pytest.approx(-0.175) and d["vs_over"]["delta"] > -0.25
+    assert "| walk-soft-servo | 5/40 | 20/40 | 10/40 | 2 / 4 of 40 |" in text
