@@ -119,9 +119,26 @@ balance_env/HOAP1Walk-v2-residual_joint_offset: &walk_residual_joint_offset
   n_timesteps: 2000000
   env_kwargs: *walk_training_worlds
 balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the null space of the feet/COG constraints
+  # over cog_jacobian_robust; exploration smooth in time (gSDE) and small in radians, but not
+  # small in action units: a walk falls under white target noise of 0.002 rad, and a policy
+  # whose std is tiny in action units makes PPO's ratio explode (the first run with
+  # joint_offset_scale 0.1 and log_std_init -5: approx_kl 3-680, clip fraction 0.93, the mean
+  # saturated within 100k steps).  Here |a| = 1 is 0.02 rad, the gSDE noise about 0.0025 rad,
+  # and target_kl stops an update's epochs early.
   <<: *ppo_method
   n_timesteps: 2000000
-  env_kwargs: *walk_training_worlds
+  learning_rate: 1.0e-4
+  target_kl: 0.02
+  use_sde: true
+  sde_sample_freq: 50
+  policy_kwargs:
+    net_arch: {pi: [256, 256], vf: [256, 256]}
+    log_std_init: -3.4
+    ortho_init: true
+  env_kwargs:
+    <<: *walk_training_worlds
+    controller: cog_jacobian_robust
+    joint_offset_scale: 0.02
 balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual
   <<: *ppo_pure_rl
   n_timesteps: 5000000
