@@ -31,8 +31,10 @@ import datetime
 import os
 import re
 import shlex
+import signal
 import subprocess
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -177,12 +179,44 @@ def run_seed(argv: list[str]) -> dict:
     return {"exit_code": code, "error": error, "out": str(out) if out else None}
 
 
-def _run_seed_subprocess(argv: list[str]) -> dict:
-    code = ("import sys; from balance_env.agents.sweep import run_seed; r = run_seed(sys.argv[1:]); "
-            "sys.exit(r['exit_code'])")
-    proc = subprocess.run([sys.executable, "-c", code, *argv], text=True)
-    return {"exit_code": proc.returncode, "error": None if proc.returncode in (0, 130) else
-            f"exit code {proc.returncode}", "out": None}
+class _Children:
+    """The seed processes of a ``--workers N`` sweep that are running now.  Each runs in
+    its own session, so a Ctrl-C in the terminal reaches the sweep only, and the sweep
+    hands every seed one SIGTERM (the run saves and stops, ``train.py``'s own handling)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._procs: set[subprocess.Popen] = set()
+        self.stopping = False
+
+    def run(self, argv: list[str], on_start=None) -> dict:
+        code = ("import sys; from balance_env.agents.sweep import run_seed; r = run_seed(sys.argv[1:]); "
+                "sys.exit(r['exit_code'])")
+        with self._lock:
+            if self.stopping:  # interrupted before this seed started: it stays pending
+                return {"exit_code": None, "error": None, "out": None, "started": False}
+            proc = subprocess.Popen([sys.executable, "-c", code, *argv], text=True, start_new_session=True)
+            self._procs.add(proc)
+        if on_start is not None:
+            on_start()
+        try:
+            rc = proc.wait()
+        finally:
+            with self._lock:
+                self._procs.discard(proc)
+        return {"exit_code": rc, "error": None if rc in (0, 130) else f"exit code {rc}", "out": None,
+                "started": True}
+
+    def stop(self) -> None:
+        with self._lock:
+            self.stopping = True
+            for proc in self._procs:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGTERM)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def check_ray() -> None:
@@ -258,6 +292,11 @@ def run_sweep(manifest: dict, plan: list[dict], sweep: Path, backend: str, worke
         if it["action"] == "skip":
             print(f"seed {it['seed']}: skipped, {it.get('note')} ({it['run']})", flush=True)
     interrupted = False
+    lock = threading.Lock()
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():  # SIGTERM stops a sweep as Ctrl-C does
+        handlers = {sig: signal.signal(sig, h) for sig, h in ((signal.SIGINT, signal.default_int_handler),
+                                                             (signal.SIGTERM, _raise_interrupt))}
     try:
         if backend == "ray":
             _ray_runner(workers if workers > 1 else None, ray_address)(todo, done)
@@ -271,12 +310,36 @@ def run_sweep(manifest: dict, plan: list[dict], sweep: Path, backend: str, worke
                     interrupted = True
                     break
         else:
+            children = _Children()
+
+            def started(it: dict) -> None:
+                with lock:
+                    it["status"] = "running"
+                    _write(sweep, manifest)
+
+            handled: set[int] = set()
             with ThreadPoolExecutor(max_workers=workers) as pool:
-                futures = [(it, pool.submit(_run_seed_subprocess, it["argv"])) for it in todo]
-                for it, f in futures:
-                    done(it, f.result())
+                futures = [(it, pool.submit(children.run, it["argv"], lambda it=it: started(it))) for it in todo]
+                try:
+                    for it, f in futures:
+                        r = f.result()
+                        with lock:
+                            done(it, r)
+                        handled.add(id(it))
+                except KeyboardInterrupt:
+                    interrupted = True
+                    print("sweep interrupted: stopping the running seeds (each saves its model)", flush=True)
+                    children.stop()
+                    for it, f in futures:
+                        r = f.result()  # the seeds that were running finish their save
+                        if r["started"] and id(it) not in handled:
+                            with lock:
+                                done(it, r)
     except KeyboardInterrupt:
         interrupted = True
+    finally:
+        for sig, previous in handlers.items():
+            signal.signal(sig, previous)
     statuses = [it["status"] for it in plan]
     if all(s == "completed" for s in statuses):
         manifest["status"] = "completed"

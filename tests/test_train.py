@@ -39,6 +39,7 @@ from balance_env.agents import (
     seeds,
     train,
 )
+from balance_env.agents import sweep as sweep_mod
 from balance_env.agents.config import ConfigError, RunConfig
 from balance_env.agents.experiment import Experiment
 
@@ -800,6 +801,43 @@ def test_sweep_resume_skips_finished_seeds_and_continues_the_others(tmp_path, ca
     assert train.main(["--resume", str(sweep), "--verbose", "0", "--no-progress"]) == 0
     manifest = yaml.safe_load((sweep / "sweep.yml").read_text())
     assert [s["action"] for s in manifest["seeds"]] == ["skip"] * 3 and len(manifest["resumed"]) == 2
+
+
+def test_sigterm_stops_a_parallel_sweep_with_every_running_seed_saved(tmp_path):
+    """SIGTERM to a --workers 2 sweep: the sweep hands each running seed one SIGTERM, each
+    saves its model, the manifest records them (and the seed that never started as
+    pending), the exit code is 130, and --resume continues from what was saved."""
+    sweep = tmp_path / "sw"
+    args = [*SWEEP_TINY, "--timesteps", "1000000", "--checkpoint-freq", "0", "--seeds", "0,1,2", "--workers", "2",
+            "--out", str(sweep)]
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT, env=SUB_ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 180
+        while True:  # both seeds have started training (their SB3 CSV logs exist)
+            assert proc.poll() is None and time.time() < deadline, proc.communicate()
+            if all((sweep / f"seed_{s}" / "progress.csv").is_file() for s in (0, 1)):
+                break
+            time.sleep(0.2)
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stdout + stderr
+    manifest = yaml.safe_load((sweep / "sweep.yml").read_text())
+    by_seed = {s["seed"]: s for s in manifest["seeds"]}
+    assert manifest["status"] == "interrupted"
+    for s in (0, 1):
+        result = yaml.safe_load((sweep / f"seed_{s}" / "result.yml").read_text())
+        assert by_seed[s]["status"] == result["status"] == "interrupted"
+        assert by_seed[s]["num_timesteps"] == result["num_timesteps"] > 0
+        assert (sweep / f"seed_{s}" / "final_model.zip").is_file()
+    assert by_seed[2]["status"] == "pending" and not (sweep / "seed_2" / "result.yml").exists()
+    assert manifest["num_timesteps"] == by_seed[0]["num_timesteps"] + by_seed[1]["num_timesteps"]
+    plan = sweep_mod.plan_resume(sweep, None, [])[1]
+    assert [it["action"] for it in plan] == ["resume", "resume", "train"]
 
 
 def test_vec_env_choice_changes_speed_only(tmp_path, capsys):

@@ -123,8 +123,12 @@ balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the 
   # small in action units: a walk falls under white target noise of 0.002 rad, and a policy
   # whose std is tiny in action units makes PPO's ratio explode (the first run with
   # joint_offset_scale 0.1 and log_std_init -5: approx_kl 3-680, clip fraction 0.93, the mean
-  # saturated within 100k steps).  Here |a| = 1 is 0.02 rad, the gSDE noise about 0.0025 rad,
-  # and target_kl stops an update's epochs early.
+  # saturated within 100k steps).  Here |a| = 1 is 0.02 rad and target_kl stops an update's
+  # epochs early.  gSDE's noise is exp(log_std) times the norm of the policy's last hidden
+  # layer (about 9 here): log_std_init -3.4 gave 0.3 (0.006 rad) and a second run whose
+  # training episodes went from 22 % to 93 % falls in 200k steps while its deterministic
+  # policy stayed at the zero action's fall rate; -4.3 gives 0.12 (0.0025 rad), and
+  # action_filter (tau 0.05 s) smooths what reaches the servos.
   <<: *ppo_method
   n_timesteps: 2000000
   learning_rate: 1.0e-4
@@ -133,12 +137,13 @@ balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the 
   sde_sample_freq: 50
   policy_kwargs:
     net_arch: {pi: [256, 256], vf: [256, 256]}
-    log_std_init: -3.4
+    log_std_init: -4.3
     ortho_init: true
   env_kwargs:
     <<: *walk_training_worlds
     controller: cog_jacobian_robust
     joint_offset_scale: 0.02
+    action_filter: 0.05
 balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual
   <<: *ppo_pure_rl
   n_timesteps: 5000000
