@@ -119,26 +119,19 @@ balance_env/HOAP1Walk-v2-residual_joint_offset: &walk_residual_joint_offset
   n_timesteps: 2000000
   env_kwargs: *walk_training_worlds
 balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the null space of the feet/COG constraints
-  # over cog_jacobian_robust; exploration smooth in time (gSDE) and small in radians, but not
-  # small in action units: a walk falls under white target noise of 0.002 rad, and a policy
-  # whose std is tiny in action units makes PPO's ratio explode (the first run with
-  # joint_offset_scale 0.1 and log_std_init -5: approx_kl 3-680, clip fraction 0.93, the mean
-  # saturated within 100k steps).  Here |a| = 1 is 0.02 rad and target_kl stops an update's
-  # epochs early.  gSDE's noise is exp(log_std) times the norm of the policy's last hidden
-  # layer (about 9 here): log_std_init -3.4 gave 0.3 (0.006 rad) and a second run whose
-  # training episodes went from 22 % to 93 % falls in 200k steps while its deterministic
-  # policy stayed at the zero action's fall rate; -4.3 gives 0.12 (0.0025 rad), and
-  # action_filter (tau 0.05 s) smooths what reaches the servos.
+  # over cog_jacobian_robust.  |a| = 1 is 0.02 rad; exploration is PPO's state-independent
+  # Gaussian, log_std_init -2 (0.0027 rad), which phase 2 absorbs: on 12 training walks a
+  # fresh policy falls 4 times, the zero action once.  target_kl stops an update's epochs
+  # early.  Tried first (README, "The learned layer"): joint_offset_scale 0.1 with gSDE at
+  # log_std_init -5 (PPO's ratio exploded: approx_kl 3-680, the mean saturated in 100k
+  # steps); gSDE at -3.4 and at -4.3 with action_filter 0.05: updates stable, but gSDE's
+  # noise scales with the policy's hidden features and grew as they trained, the stochastic
+  # policy's training walks went from about 25 % to 80-95 % falls within 200-400k steps, and
+  # the deterministic one followed.
   <<: *ppo_method
   n_timesteps: 2000000
   learning_rate: 1.0e-4
   target_kl: 0.02
-  use_sde: true
-  sde_sample_freq: 50
-  policy_kwargs:
-    net_arch: {pi: [256, 256], vf: [256, 256]}
-    log_std_init: -4.3
-    ortho_init: true
   env_kwargs:
     <<: *walk_training_worlds
     controller: cog_jacobian_robust
