@@ -3,7 +3,7 @@ evaluation fall rate against environment steps, one thin line per seed, the seed
 bold, and (``--reference``) the zero action on the same evaluation episodes dashed.
 
     python scripts/plot_curves.py posture_offset=runs/walk_posture_offset \\
-        joint_residual=runs/walk_joint_residual --reference \\
+        joint_residual=runs/walk_joint_residual --reference posture_offset,joint_residual \\
         --out docs/learning_curves.png --json docs/learning_curves.json
 
 Each argument is ``LABEL=PATH`` (or a PATH, labelled by its folder name).  The JSON holds
@@ -36,7 +36,8 @@ def parse_source(s: str) -> tuple[str, Path]:
     return Path(s).name, Path(s)
 
 
-def collect(sources: list[tuple[str, Path]], reference: bool) -> dict:
+def collect(sources: list[tuple[str, Path]], reference: bool | set[str]) -> dict:
+    """``reference``: True (every source), False, or the labels that get the zero action."""
     out = {}
     for label, path in sources:
         seeds = {}
@@ -45,7 +46,7 @@ def collect(sources: list[tuple[str, Path]], reference: bool) -> dict:
             entry = {"run": str(run), "curve": [[int(s), float(r)] for s, r in curve],
                      "final_step": curve[-1][0] if curve else None,
                      "final_fall_rate": curve[-1][1] if curve else None}
-            if reference:
+            if reference is True or (reference and label in reference):
                 ref = zero_action_reference(run)
                 entry["zero_action"] = ref
                 entry["steps_to_zero_action_level"] = steps_to_fall_rate(curve, ref["fall_rate"])
@@ -84,12 +85,24 @@ def plot(data: dict, path: Path) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sources", nargs="+", help="LABEL=PATH or PATH: a sweep folder or a train.py run folder")
-    ap.add_argument("--reference", action="store_true",
-                    help="also run the zero action on each seed's evaluation episodes (costs simulation time)")
+    ap.add_argument("--reference", nargs="?", const="all", default=None, metavar="LABEL,...",
+                    help="also run the zero action on each seed's evaluation episodes (costs simulation time): "
+                         "for every source, or for the sources with these labels (runs whose zero action is "
+                         "the same controller on the same episodes need it once)")
     ap.add_argument("--out", type=Path, default=Path("learning_curves.png"), help="PNG path")
     ap.add_argument("--json", type=Path, default=None, help="also write the curves and references here")
     args = ap.parse_args(argv)
-    data = collect([parse_source(s) for s in args.sources], args.reference)
+    sources = [parse_source(s) for s in args.sources]
+    reference: bool | set[str] = False
+    if args.reference == "all":
+        reference = True
+    elif args.reference:
+        reference = set(args.reference.split(","))
+        unknown = reference - {label for label, _ in sources}
+        if unknown:
+            raise SystemExit(f"--reference: no source labelled {', '.join(sorted(unknown))}; labels: "
+                             f"{', '.join(label for label, _ in sources)}")
+    data = collect(sources, reference)
     plot(data, args.out)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

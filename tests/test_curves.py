@@ -102,6 +102,20 @@ def test_plot_curves_script_writes_png_and_json(frozen_run, tmp_path):
     seed = next(iter(data["frozen"]["seeds"].values()))
     assert seed["curve"] == [[s, r] for s, r in eval_curve(frozen_run)] and seed["final_step"] == 512
     assert png.stat().st_size > 1000 and "frozen seed 0: 2 evaluations" in proc.stdout
+    assert "zero_action" not in seed
+    # the zero action for the named sources only; an unknown label is an error naming the labels
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), f"frozen={frozen_run}",
+                           f"again={frozen_run}", "--reference", "frozen", "--out", str(png), "--json", str(js)],
+                          cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(js.read_text())
+    ref = data["frozen"]["seeds"]["0"]["zero_action"]
+    assert ref == zero_action_reference(frozen_run) and "zero_action" not in data["again"]["seeds"]["0"]
+    assert data["frozen"]["seeds"]["0"]["steps_to_zero_action_level"] == 256
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), f"frozen={frozen_run}",
+                           "--reference", "nope", "--out", str(png)], cwd=ROOT, env=SUB_ENV, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode != 0 and "no source labelled nope; labels: frozen" in proc.stderr
 
 
 def _fake_sweep(frozen_run: Path, root: Path, finals: dict[int, float]) -> Path:
