@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from balance_env.benchmark.stats import paired_difference, seed_aggregate, seed_groups  # noqa: E402
+from balance_env.benchmark.stats import seed_aggregate, seed_groups  # noqa: E402
 
 ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust")
 PURE = "cog_jacobian"
@@ -75,11 +75,10 @@ def table(results: Path, suites: list[str], configs: list[tuple[str, str, str]])
             common = sorted(set.intersection(*(set(recs[m]) for m in members), set(recs[PURE]), set(recs[over])))
             strata = [recs[PURE][i]["level"] if recs[PURE][i]["level"] is not None else -1.0 for i in common]
             falls = np.array([[recs[m][i]["fallen"] for i in common] for m in members])
-            out = {}
-            for ref in (PURE, over):
-                out[ref] = seed_aggregate(falls, [recs[ref][i]["fallen"] for i in common], strata, seed=0)
-            per_seed = [paired_difference(row, [recs[PURE][i]["fallen"] for i in common], strata, resamples=1)
-                        for row in falls]
+            # seed_aggregate's per_seed entries are each seed's own McNemar comparison
+            out = {ref: seed_aggregate(falls, [recs[ref][i]["fallen"] for i in common], strata, seed=0)
+                   for ref in (PURE, over)}
+            per_seed = out[PURE]["per_seed"]
             data[suite][label] = {"members": members, "n": len(common), "falls": falls.sum(axis=1).tolist(),
                                   "vs_pure": out[PURE], "vs_over": out[over],
                                   "target_met": out[PURE]["delta"] < 0 and out[PURE]["p"] < 0.01}

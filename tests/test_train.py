@@ -356,23 +356,29 @@ def test_resume_continues_counter_optimiser_and_normalisation(algo, tiny_run, tm
     assert (out / "config.yml").read_text() == before
 
 
+def _signal_once_ready(proc: subprocess.Popen, ready, sig, timeout: float, settle: float, poll: float = 0.1):
+    """Wait until ``ready()`` (failing if ``proc`` exits or ``timeout`` s pass), let it run
+    ``settle`` s more, send ``sig``; returns (stdout, stderr).  Kills ``proc`` if it hangs."""
+    try:
+        deadline = time.time() + timeout
+        while not ready():
+            assert proc.poll() is None and time.time() < deadline, proc.communicate()
+            time.sleep(poll)
+        time.sleep(settle)
+        proc.send_signal(sig)
+        return proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_ctrl_c_saves_model_and_normalisation(tmp_path):
     out = tmp_path / "run"
     args = tiny_args("ppo", "residual", out, extra=["--tensorboard-log", str(tmp_path / "tb")])
     args[args.index("--timesteps") + 1] = "1000000"
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--verbose", "0", "--no-progress", *args],
                             cwd=ROOT, env=SUB_ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.time() + 120
-        while not (out / "config.yml").is_file():
-            assert proc.poll() is None and time.time() < deadline, proc.communicate()
-            time.sleep(0.1)
-        time.sleep(1.5)
-        proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    stdout, stderr = _signal_once_ready(proc, (out / "config.yml").is_file, signal.SIGINT, timeout=120, settle=1.5)
     assert proc.returncode == 130, stdout + stderr
     result = yaml.safe_load((out / "result.yml").read_text())
     assert result["status"] == "interrupted" and 0 <= result["num_timesteps"] < 1_000_000
@@ -812,19 +818,10 @@ def test_sigterm_stops_a_parallel_sweep_with_every_running_seed_saved(tmp_path):
             "--out", str(sweep)]
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT, env=SUB_ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.time() + 180
-        while True:  # both seeds have started training (their SB3 CSV logs exist)
-            assert proc.poll() is None and time.time() < deadline, proc.communicate()
-            if all((sweep / f"seed_{s}" / "progress.csv").is_file() for s in (0, 1)):
-                break
-            time.sleep(0.2)
-        time.sleep(2.0)
-        proc.send_signal(signal.SIGTERM)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    def both_training() -> bool:  # both seeds have started training (their SB3 CSV logs exist)
+        return all((sweep / f"seed_{s}" / "progress.csv").is_file() for s in (0, 1))
+
+    stdout, stderr = _signal_once_ready(proc, both_training, signal.SIGTERM, timeout=180, settle=2.0, poll=0.2)
     assert proc.returncode == 130, stdout + stderr
     manifest = yaml.safe_load((sweep / "sweep.yml").read_text())
     by_seed = {s["seed"]: s for s in manifest["seeds"]}
