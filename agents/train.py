@@ -18,6 +18,7 @@ Examples:
   balance-train --algo ppo --seeds 0,1,2 --out runs/ppo_sweep                # one run per seed
   balance-train --algo ppo --seeds 0,1,2 --backend ray --out runs/ppo_sweep  # each seed a Ray task
   balance-train --resume runs/ppo_sweep          # skip finished seeds, continue the others
+                                                 # (same --backend/--workers as the sweep's)
 
 Seed sweeps (--seeds): seed s trains exactly as --seed s would, into RUN/seed_<s>/; RUN/sweep.yml
 lists every seed's run folder, command line and final status.  --backend local runs the seeds
@@ -398,6 +399,15 @@ def main_sweep(args, argv: list[str], parser) -> int:
             sweep = Path(args.resume)
             passthrough = sweep_mod.strip_options(argv, {**sweep_mod.SWEEP_OPTIONS, "--timesteps": True})
             manifest, plan = sweep_mod.plan_resume(sweep, args.timesteps, passthrough)
+            # a resumed sweep runs as it was started unless told otherwise
+            backend = args.backend or manifest.get("backend") or "local"
+            if args.workers is None:
+                workers = int(manifest.get("workers") or 1)
+            if backend not in BACKENDS:
+                raise ConfigError(f"{sweep / sweep_mod.SWEEP_NAME} names backend {backend!r}; choose one of "
+                                  f"{', '.join(BACKENDS)} with --backend")
+            if backend == "ray" and args.backend is None:
+                sweep_mod.check_ray()
             manifest.setdefault("resumed", []).append({"command": _command(argv), "time": _now(),
                                                        "backend": backend})
             manifest["backend"], manifest["workers"] = backend, workers

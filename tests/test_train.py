@@ -807,6 +807,15 @@ def test_sweep_resume_skips_finished_seeds_and_continues_the_others(tmp_path, ca
     assert train.main(["--resume", str(sweep), "--verbose", "0", "--no-progress"]) == 0
     manifest = yaml.safe_load((sweep / "sweep.yml").read_text())
     assert [s["action"] for s in manifest["seeds"]] == ["skip"] * 3 and len(manifest["resumed"]) == 2
+    # a resume keeps the sweep's own --workers unless given again (before: always 1, one seed at a time)
+    manifest["workers"] = 3
+    (sweep / "sweep.yml").write_text(yaml.safe_dump(manifest))
+    capsys.readouterr()
+    assert train.main(["--resume", str(sweep), "--config-only"]) == 0
+    planned = yaml.safe_load(capsys.readouterr().out)
+    assert (planned["backend"], planned["workers"]) == ("local", 3)
+    assert train.main(["--resume", str(sweep), "--workers", "2", "--config-only"]) == 0
+    assert yaml.safe_load(capsys.readouterr().out)["workers"] == 2
 
 
 def test_sigterm_stops_a_parallel_sweep_with_every_running_seed_saved(tmp_path):
