@@ -29,8 +29,8 @@ from .config import ConfigError, RunConfig
 from .files import CONFIG_NAME
 from .sweep import SWEEP_NAME
 
-__all__ = ["progress_segments", "read_progress", "eval_curve", "runs_of", "zero_action_reference",
-           "curve_rows", "steps_to_fall_rate"]
+__all__ = ["progress_segments", "read_progress", "eval_curve", "runs_of", "training_budget",
+           "zero_action_reference", "curve_rows", "steps_to_fall_rate"]
 
 _SEGMENT = re.compile(r"^progress(?:_resume(\d+))?\.csv$")
 _SEED_DIR = re.compile(r"^seed_(\d+)$")
@@ -77,6 +77,28 @@ def read_progress(run: str | Path) -> dict[str, list[tuple[int, float]]]:
         for k, pts in rows.items():
             merged.setdefault(k, []).extend(pts)
     return {k: sorted(v) for k, v in merged.items() if v}
+
+
+def training_budget(run: str | Path) -> dict:
+    """What a run cost: ``num_timesteps`` (the last logged step of the merged log),
+    ``wall_time_s`` (the sum over its segments of each one's last ``time/time_elapsed``:
+    every second spent, the abandoned continuation after a resumed checkpoint included)
+    and ``segments`` (how many times it was started)."""
+    wall, segments, last = 0.0, 0, None
+    for path in progress_segments(run):
+        elapsed, step = None, None
+        with open(path, newline="") as f:
+            for row in csv.DictReader(f):
+                if row.get("time/time_elapsed"):
+                    elapsed = float(row["time/time_elapsed"])
+                if row.get("time/total_timesteps"):
+                    step = int(float(row["time/total_timesteps"]))
+        if step is None:
+            continue
+        segments += 1
+        wall += elapsed or 0.0
+        last = step
+    return {"num_timesteps": last, "wall_time_s": wall, "segments": segments}
 
 
 def eval_curve(run: str | Path) -> list[tuple[int, float]]:

@@ -30,7 +30,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from balance_env.agents.curves import eval_curve, read_progress, runs_of  # noqa: E402
+from balance_env.agents.curves import eval_curve, read_progress, runs_of, training_budget  # noqa: E402
 from balance_env.agents.files import dump_yaml  # noqa: E402
 from balance_env.agents.loading import PRETRAINED_DIR  # noqa: E402
 
@@ -48,8 +48,10 @@ def choose(sweep: Path) -> tuple[int, Path, list[dict]]:
         curve = eval_curve(run)
         if not curve:
             raise SystemExit(f"{run}: no eval/fall_rate logged")
+        budget = training_budget(run)  # result.yml's wall time is its last segment's only
         rows.append({"seed": seed, "run": str(run), "final_step": curve[-1][0], "final_fall_rate": curve[-1][1],
-                     "num_timesteps": result.get("num_timesteps"), "wall_time_s": result.get("wall_time_s")})
+                     "num_timesteps": result.get("num_timesteps"), "wall_time_s": round(budget["wall_time_s"], 1),
+                     "segments": budget["segments"]})
     if len({r["final_step"] for r in rows}) != 1:
         raise SystemExit(f"the seeds' last evaluations are at different steps: "
                          f"{ {r['seed']: r['final_step'] for r in rows} }")

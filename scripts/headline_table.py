@@ -4,7 +4,8 @@ falls out of n on the same scenarios, and for each configuration the seed aggreg
 the paired fall-rate difference against the pure method *and* against the analytic
 controller it was trained on top of (mean over seeds, two-level bootstrap 95 % interval
 over seeds and scenarios, its p; balance_env.benchmark.stats.seed_aggregate), with every
-seed's own McNemar p against the pure method.
+seed's own McNemar p against the pure method, and each seed's training budget (steps,
+wall time over its resumed segments; balance_env.agents.curves.training_budget).
 
     python scripts/headline_table.py results/learned-v2 \\
         --config posture_offset=ppo:runs/walk_posture_offset:cog_jacobian_robust
@@ -26,6 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from balance_env.agents.curves import training_budget  # noqa: E402
 from balance_env.benchmark.stats import seed_aggregate, seed_groups  # noqa: E402
 
 ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust")
@@ -50,6 +52,39 @@ def _p(p: float) -> str:
 def _d(e: dict) -> str:
     lo, hi = e["ci95"]
     return f"{e['delta']:+.2f} [{lo:+.2f}, {hi:+.2f}]"
+
+
+def member_budget(member: str) -> dict | None:
+    """Steps and wall time of the training run behind a controller spec ``ALGO:PATH``
+    (a run folder, or a model file in one), or of a bundled agent (its ``selection.yml``);
+    None when neither is found."""
+    from balance_env.agents.loading import PRETRAINED_DIR
+
+    _, _, ref = member.partition(":")
+    path = Path(ref)
+    run = path.parent if path.suffix == ".zip" else path
+    if (run / "progress.csv").is_file():
+        return training_budget(run)
+    bundled = PRETRAINED_DIR / ref / "selection.yml"
+    if bundled.is_file():
+        import yaml
+
+        sel = yaml.safe_load(bundled.read_text())
+        row = next((r for r in sel.get("seeds", []) if r.get("seed") == sel.get("chosen_seed")), None)
+        if row and row.get("wall_time_s") is not None:
+            return {"num_timesteps": row.get("num_timesteps"), "wall_time_s": row["wall_time_s"],
+                    "segments": row.get("segments")}
+    return None
+
+
+def budget_line(label: str, members: list[str]) -> str:
+    parts = []
+    for m in members:
+        b = member_budget(m)
+        parts.append(f"{m}: " + ("?" if b is None or b["num_timesteps"] is None else
+                                 f"{b['num_timesteps'] / 1e6:.2f}M steps, {b['wall_time_s'] / 3600:.1f} h"
+                                 f" in {b['segments']} segment(s)"))
+    return f"{label} training budget: " + "; ".join(parts)
 
 
 def table(results: Path, suites: list[str], configs: list[tuple[str, str, str]]) -> tuple[str, dict]:
@@ -106,6 +141,12 @@ def main(argv=None) -> None:
         configs.append((label, base, over))
     text, data = table(args.results, args.suites.split(","), configs)
     print(text)
+    members_of: dict[str, list[str]] = {}
+    for d in data.values():
+        for label, entry in d.items():
+            members_of.setdefault(label, entry["members"])
+    for label, members in members_of.items():
+        print(budget_line(label, members))
     for label, _, _ in configs:
         met = [s for s, d in data.items() if d.get(label, {}).get("target_met")]
         worse = [s for s, d in data.items() if label in d and d[label]["vs_pure"]["delta"] > 0

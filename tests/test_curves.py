@@ -20,6 +20,7 @@ from balance_env.agents.curves import (
     read_progress,
     runs_of,
     steps_to_fall_rate,
+    training_budget,
     zero_action_reference,
 )
 
@@ -45,6 +46,15 @@ def test_resumed_segments_merge_without_double_counting(tmp_path):
     assert eval_curve(tmp_path) == [(200, 0.5), (450, 0.3), (550, 0.2)]  # 400 belonged to the abandoned run
     assert steps_to_fall_rate(eval_curve(tmp_path), 0.3) == 450
     assert steps_to_fall_rate(eval_curve(tmp_path), 0.1) is None
+
+
+def test_training_budget_sums_the_wall_time_of_every_segment(tmp_path):
+    head = "time/total_timesteps,time/time_elapsed,eval/fall_rate\n"
+    (tmp_path / "progress.csv").write_text(head + "100,10,\n200,21,0.5\n300,33,\n")
+    (tmp_path / "progress_resume1.csv").write_text(head + "250,4,\n350,15,0.3\n")  # from the 200 checkpoint
+    (tmp_path / "progress_resume2.csv").write_text(head)  # started, killed before its first rollout
+    assert training_budget(tmp_path) == {"num_timesteps": 350, "wall_time_s": 48.0, "segments": 2}
+    assert training_budget(tmp_path / "missing") == {"num_timesteps": None, "wall_time_s": 0.0, "segments": 0}
 
 
 def test_runs_of_expands_a_sweep_and_rejects_other_folders(tmp_path):
@@ -152,6 +162,7 @@ def test_bundle_agent_takes_the_median_seed_and_loads(frozen_run, tmp_path):
                                                   "progress.csv", "training_curves.png", "selection.yml"}
     sel = yaml.safe_load((target / "selection.yml").read_text())
     assert sel["chosen_seed"] == 2 and [r["final_fall_rate"] for r in sel["seeds"]] == [0.5, 0.1, 0.3]
+    assert all(r["segments"] == 1 and r["wall_time_s"] > 0 for r in sel["seeds"])
     assert eval_curve(target)[-1] == (512, 0.3)
     agent = load_agent(f"ppo:{target / 'model.zip'}")
     assert agent.action_mode == "posture_offset" and agent.vecnormalize is not None
@@ -194,3 +205,12 @@ def test_headline_table_aggregates_seeds_against_both_references(tmp_path):
     assert d["vs_pure"]["delta"] == pytest.approx(-0.425) and d["vs_pure"]["p"] < 0.01 and d["target_met"]
     assert d["vs_over"]["delta"] == pytest.approx(-0.175) and d["vs_over"]["delta"] > -0.25
     assert "| walk-soft-servo | 5/40 | 20/40 | 10/40 | 2 / 4 of 40 |" in text
+    # the budget of a member is read from its run folder's merged log
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "progress.csv").write_text("time/total_timesteps,time/time_elapsed\n1000,1800\n2000000,7200\n")
+    (run / "progress_resume1.csv").write_text("time/total_timesteps,time/time_elapsed\n2000000,0\n")
+    assert mod.member_budget(f"ppo:{run / 'final_model.zip'}") == {"num_timesteps": 2000000, "wall_time_s": 7200.0,
+                                                                   "segments": 2}
+    assert mod.member_budget("ppo:no/such/run") is None
+    assert mod.budget_line("cfg", [f"ppo:{run}"]) == f"cfg training budget: ppo:{run}: 2.00M steps, 2.0 h in 2 segment(s)"
