@@ -28,6 +28,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from balance_env.agents.curves import training_budget  # noqa: E402
+
 from balance_env.benchmark.stats import seed_aggregate, seed_groups  # noqa: E402
 
 ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust")

@@ -213,4 +213,5 @@ def test_headline_table_aggregates_seeds_against_both_references(tmp_path):
     assert mod.member_budget(f"ppo:{run / 'final_model.zip'}") == {"num_timesteps": 2000000, "wall_time_s": 7200.0,
                                                                    "segments": 2}
     assert mod.member_budget("ppo:no/such/run") is None
-    assert mod.budget_line("cfg", [f"ppo:{run}"]) == f"cfg training budget: ppo:{run}: 2.00M steps, 2.0 h in 2 segment(s)"
+    assert mod.budget_line("cfg", [f"ppo:{run}"]) == \
+        f"cfg training budget: ppo:{run}: 2.00M steps, 2.0 h in 2 segment(s)"
