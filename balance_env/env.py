@@ -104,7 +104,9 @@ class BalanceEnv(gym.Env):
         joint_offset_scale: radians at ``|a| = 1`` in the ``joint_offset`` modes.
         action_filter: τ (s) of a 1 kHz low-pass on the joint offsets of the
             ``joint_offset``, ``residual_joint_offset`` and ``joint_residual`` modes
-            (:class:`balance_env.controllers.OffsetFilter`); 0 (default): none.
+            (:class:`balance_env.controllers.OffsetFilter`); 0 (default): none.  Refused
+            for the other modes (``posture_offset``'s offsets are a phase-2 target, which
+            phase 2 already smooths).
         observation_extras: extra observation entries (``"all"`` or names from
             :data:`balance_env.observations.OBSERVATION_EXTRAS`; default none).
         reward_weights: weights of the reward terms, overriding any of :data:`REWARD_TERMS`.
@@ -158,6 +160,12 @@ class BalanceEnv(gym.Env):
                                        f"robot has {robot.n_joints}")
         self.controller_name = self._controller_of(self.action, controller)
         self.action_filter = real(action_filter, "action_filter", lo=0.0, unit="s")
+        if self.action_filter > 0 and action_mode not in _OFFSET_MODES:
+            # before: accepted and silently ignored (posture_offset's offsets go into phase 2,
+            # not to the servos, and the other modes have no offsets)
+            raise BalanceEnvValueError(f"action_filter={self.action_filter:g} s applies to the action modes "
+                                       f"{', '.join(_OFFSET_MODES)} only, not {action_mode!r}; "
+                                       f"use action_filter=0")
         self.n_sub, self.control_period = self._period_of(control_period)
         if episode_duration is None:
             episode_duration = self.pattern.duration + 1.0 if len(self.pattern) > 1 else 10.0

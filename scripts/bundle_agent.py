@@ -89,6 +89,8 @@ def main(argv=None) -> None:
         shutil.copy2(run / "final_model.zip", tmp / "model.zip")
         for name in ("vecnormalize.pkl", "config.yml", "result.yml"):
             shutil.copy2(run / name, tmp / name)
+        if (run / "config_edits.yml").is_file():  # a config corrected after training, and why
+            shutil.copy2(run / "config_edits.yml", tmp / "config_edits.yml")
         write_progress(run, tmp / "progress.csv")
         (tmp / "selection.yml").write_text(dump_yaml({
             "rule": RULE, "chosen_seed": seed, "sweep": str(args.sweep), "command": sweep_manifest.get("command"),

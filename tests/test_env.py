@@ -594,6 +594,14 @@ def test_action_filter_keeps_zero_action_exact_and_smooths_the_offsets(mode):
         BalanceEnv(action_mode=mode, action_filter=-1.0)
 
 
+@pytest.mark.parametrize("mode", ["posture_offset", "residual", "gains"])
+def test_action_filter_is_refused_where_it_would_do_nothing(mode):
+    """Before: accepted and ignored (the posture_offset runs of 2026-12-16 asked for 0.05 s)."""
+    with pytest.raises(balance_env.BalanceEnvError, match=f"action_filter=0.05 s applies to .* not '{mode}'"):
+        BalanceEnv(action_mode=mode, action_filter=0.05)
+    assert BalanceEnv(action_mode=mode, action_filter=0.0).action_filter == 0.0
+
+
 def test_posture_offset_keeps_the_soles_flat_where_joint_offset_tilts_them():
     """A constant offset on both ankle rolls: as a raw joint offset it rolls the soles by
     the offset; as a posture offset phase 2 keeps the feet constraints, so the soles stay

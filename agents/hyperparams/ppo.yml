@@ -124,10 +124,11 @@ balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the 
   # fresh policy falls 4 times, the zero action once.  target_kl stops an update's epochs
   # early.  Tried first (README, "The learned layer"): joint_offset_scale 0.1 with gSDE at
   # log_std_init -5 (PPO's ratio exploded: approx_kl 3-680, the mean saturated in 100k
-  # steps); gSDE at -3.4 and at -4.3 with action_filter 0.05: updates stable, but gSDE's
-  # noise scales with the policy's hidden features and grew as they trained, the stochastic
-  # policy's training walks went from about 25 % to 80-95 % falls within 200-400k steps, and
-  # the deterministic one followed.
+  # steps); gSDE at -3.4 and at -4.3: updates stable, but gSDE's noise scales with the
+  # policy's hidden features and grew as they trained, the stochastic policy's training
+  # walks went from about 25 % to 80-95 % falls within 200-400k steps, and the
+  # deterministic one followed.  (The runs of 2026-12-16 also asked for action_filter
+  # 0.05, which this mode ignored then and refuses now: they trained unfiltered.)
   <<: *ppo_method
   n_timesteps: 2000000
   learning_rate: 1.0e-4
@@ -136,7 +137,6 @@ balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the 
     <<: *walk_training_worlds
     controller: cog_jacobian_robust
     joint_offset_scale: 0.02
-    action_filter: 0.05
 balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual
   <<: *ppo_pure_rl
   n_timesteps: 5000000
