@@ -30,7 +30,7 @@ from .files import CONFIG_NAME
 from .sweep import SWEEP_NAME
 
 __all__ = ["progress_segments", "read_progress", "eval_curve", "runs_of", "training_budget",
-           "zero_action_reference", "curve_rows", "steps_to_fall_rate"]
+           "zero_action_reference", "policy_evaluation", "curve_rows", "steps_to_fall_rate"]
 
 _SEGMENT = re.compile(r"^progress(?:_resume(\d+))?\.csv$")
 _SEED_DIR = re.compile(r"^seed_(\d+)$")
@@ -160,6 +160,62 @@ def zero_action_reference(run: str | Path, episodes: int | None = None) -> dict:
     finally:
         env.close()
     return {"fall_rate": falls / n, "falls": falls, "episodes": n, "seed": int(seeds["eval_env"])}
+
+
+def policy_evaluation(run: str | Path, model: str | Path = "final_model.zip",
+                      vecnormalize: str | Path | None = None, episodes: int | None = None) -> dict:
+    """A saved model of the run (``final_model.zip``, or a checkpoint) on the run's own
+    evaluation episodes, exactly as training's evaluation runs it (one-env DummyVecEnv,
+    reseeded with ``seeds.eval_env``, the saved VecNormalize statistics frozen, the
+    deterministic action): ``{"fall_rate", "falls", "episodes", "seed", "rewards" (per
+    episode, as ``evaluations.npz`` logs them), "model", "num_timesteps"}``.
+    ``vecnormalize`` defaults to the file saved with ``model`` (``vecnormalize.pkl``
+    beside the final model, ``rl_model_vecnormalize_<N>_steps.pkl`` beside a checkpoint).
+    A checkpoint gives exactly the evaluation logged at its step.  The final model is one
+    update later than the last logged evaluation (SB3 evaluates during a rollout, before
+    the update that ends it), so its evaluation is the run's true final point."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import balance_env  # noqa: F401  (registers the ids)
+
+    from .envs import make_vec_env
+    from .models import get_algo_class
+
+    run = Path(run)
+    cfg = _config(run)
+    seeds = cfg.seeds if "eval_env" in cfg.seeds else cfg.validate().seeds
+    n = int(episodes if episodes is not None else cfg.training.eval_episodes)
+    if n < 1:
+        raise ConfigError(f"episodes must be >= 1, got {n}")
+    model_path = Path(model) if Path(model).is_absolute() or Path(model).exists() else run / model
+    if not model_path.is_file():
+        raise ConfigError(f"no model {model_path}; expected final_model.zip or checkpoints/rl_model_<N>_steps.zip")
+    norm = cfg.normalize()
+    if vecnormalize is None and norm is not None:
+        m = re.match(r"^rl_model_(\d+)_steps\.zip$", model_path.name)
+        vecnormalize = (model_path.parent / f"rl_model_vecnormalize_{m.group(1)}_steps.pkl" if m
+                        else model_path.parent / "vecnormalize.pkl")
+    env = make_vec_env(cfg.env_id, cfg.action_mode, cfg.env_kwargs, 1, subproc=False)
+    try:
+        if norm is not None:
+            env = VecNormalize.load(str(vecnormalize), env)
+            env.training, env.norm_reward = False, False
+        agent = get_algo_class(cfg.algo).load(str(model_path), device="cpu")
+        falls = []
+
+        def _on_step(locals_: dict, globals_: dict) -> None:
+            if locals_["done"]:
+                falls.append(bool(locals_["info"].get("fallen", False)))
+
+        env.seed(int(seeds["eval_env"]))
+        rewards, _ = evaluate_policy(agent, env, n_eval_episodes=n, deterministic=True, callback=_on_step,
+                                     warn=False, return_episode_rewards=True)
+    finally:
+        env.close()
+    return {"fall_rate": sum(falls) / n, "falls": int(sum(falls)), "episodes": n, "seed": int(seeds["eval_env"]),
+            "rewards": [float(r) for r in rewards], "model": str(model_path),
+            "num_timesteps": int(agent.num_timesteps)}
 
 
 def curve_rows(path: str | Path, label: str | None = None) -> list[dict]:

@@ -187,6 +187,13 @@ class Experiment:
             self.close()
             raise
         self.model, self.callbacks, self.start_timesteps = model, callbacks, int(model.num_timesteps)
+        # SB3 schedules checkpoints and evaluations by the callback's own call count, which a
+        # resumed run would restart from 0 (a run resumed at 752,764 steps then evaluated at
+        # 852,764, ...).  Counting the steps already done keeps both on the multiples of
+        # their period, the same steps as a run that never stopped.
+        for cb in callbacks:
+            if isinstance(cb, (AtomicCheckpointCallback, SeededEvalCallback)):
+                cb.n_calls = self.start_timesteps // n_envs
         return self
 
     def close(self) -> None:

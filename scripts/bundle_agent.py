@@ -1,8 +1,11 @@
 """Bundle one seed of a finished train.py sweep as a pretrained agent, chosen by the rule
-fixed before the results were known: the **median seed** by the final held-out
-``eval/fall_rate`` (the last evaluation of each seed's run, on its training
-distribution's held-out episodes), i.e. the middle element of the seeds sorted by
-(final fall rate, seed number).
+fixed before the results were known: the **median seed** by the final held-out fall
+rate, i.e. the middle element of the seeds sorted by (final fall rate, seed number).
+The final fall rate is each seed's ``final_model.zip`` on its run's own held-out
+evaluation episodes (the training distribution, seeds disjoint from training and the
+suites; :func:`balance_env.agents.curves.policy_evaluation`), not the last logged
+``eval/fall_rate``: that one is of the model before the last PPO update, and after a
+resume it can lie up to ``eval_freq`` steps before the end.  Both are recorded.
 
     python scripts/bundle_agent.py runs/walk_posture_offset --name walk_posture_offset_ppo
 
@@ -12,8 +15,7 @@ log), ``training_curves.png`` and ``selection.yml`` (the rule, every seed's fina
 rate and step, the chosen seed, the sweep's command).  ``ppo:<name>_seed<k>`` then
 loads it, and the benchmark aggregates agents named ``*_seed<k>`` per configuration.
 Refuses a sweep whose seeds have not all finished (``result.yml`` status ``completed``)
-or have different final evaluation steps, and an existing target (``--force`` replaces
-it).
+or stopped at different steps, and an existing target (``--force`` replaces it).
 """
 
 from __future__ import annotations
@@ -30,31 +32,42 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from balance_env.agents.curves import eval_curve, read_progress, runs_of, training_budget  # noqa: E402
+from balance_env.agents.curves import (  # noqa: E402
+    eval_curve,
+    policy_evaluation,
+    read_progress,
+    runs_of,
+    training_budget,
+)
 from balance_env.agents.files import dump_yaml  # noqa: E402
 from balance_env.agents.loading import PRETRAINED_DIR  # noqa: E402
 
-RULE = ("median seed by the final held-out eval/fall_rate: the middle element of the seeds sorted by "
-        "(final fall rate, seed)")
+RULE = ("median seed by the final held-out fall rate (final_model.zip on the run's own evaluation episodes): "
+        "the middle element of the seeds sorted by (final fall rate, seed)")
 
 
-def choose(sweep: Path) -> tuple[int, Path, list[dict]]:
+def choose(sweep: Path, evaluate=policy_evaluation) -> tuple[int, Path, list[dict]]:
+    """(chosen seed, its run folder, one row per seed); ``evaluate(run)`` gives a seed's
+    final ``{"fall_rate", "falls", "episodes"}``."""
     rows = []
     for seed, run in runs_of(sweep):
         result = yaml.safe_load((run / "result.yml").read_text()) if (run / "result.yml").is_file() else {}
         if (result or {}).get("status") != "completed":
             raise SystemExit(f"{run}: not finished (result.yml status {(result or {}).get('status')!r}); "
                              f"resume the sweep first: train.py --resume {sweep}")
+        rows.append({"seed": seed, "run": str(run), "num_timesteps": result.get("num_timesteps")})
+    if len({r["num_timesteps"] for r in rows}) != 1:
+        raise SystemExit(f"the seeds stopped at different steps: { {r['seed']: r['num_timesteps'] for r in rows} }")
+    for r in rows:
+        run = Path(r["run"])
         curve = eval_curve(run)
-        if not curve:
-            raise SystemExit(f"{run}: no eval/fall_rate logged")
+        final = evaluate(run)
         budget = training_budget(run)  # result.yml's wall time is its last segment's only
-        rows.append({"seed": seed, "run": str(run), "final_step": curve[-1][0], "final_fall_rate": curve[-1][1],
-                     "num_timesteps": result.get("num_timesteps"), "wall_time_s": round(budget["wall_time_s"], 1),
-                     "segments": budget["segments"]})
-    if len({r["final_step"] for r in rows}) != 1:
-        raise SystemExit(f"the seeds' last evaluations are at different steps: "
-                         f"{ {r['seed']: r['final_step'] for r in rows} }")
+        r.update({"final_fall_rate": final["fall_rate"], "final_falls": final["falls"],
+                  "final_episodes": final["episodes"],
+                  "last_logged_step": curve[-1][0] if curve else None,
+                  "last_logged_fall_rate": curve[-1][1] if curve else None,
+                  "wall_time_s": round(budget["wall_time_s"], 1), "segments": budget["segments"]})
     ordered = sorted(rows, key=lambda r: (r["final_fall_rate"], r["seed"]))
     pick = ordered[(len(ordered) - 1) // 2]
     return pick["seed"], Path(pick["run"]), rows
@@ -104,7 +117,9 @@ def main(argv=None) -> None:
         tmp.mkdir()  # so that TemporaryDirectory's cleanup finds its folder
     for r in sorted(rows, key=lambda r: r["seed"]):
         mark = "  <- bundled" if r["seed"] == seed else ""
-        print(f"seed {r['seed']}: final eval fall rate {r['final_fall_rate']:.3f} at step {r['final_step']}{mark}")
+        print(f"seed {r['seed']}: final fall rate {r['final_fall_rate']:.3f} "
+              f"({r['final_falls']}/{r['final_episodes']}) at {r['num_timesteps']} steps; "
+              f"last logged {r['last_logged_fall_rate']} at {r['last_logged_step']}{mark}")
     print(f"wrote {target}")
 
 

@@ -11,11 +11,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from balance_env.agents.config import ConfigError
 from balance_env.agents.curves import (
     eval_curve,
+    policy_evaluation,
     progress_segments,
     read_progress,
     runs_of,
@@ -102,6 +104,39 @@ def test_zero_action_reference_is_the_frozen_policys_evaluation(frozen_run):
         zero_action_reference(frozen_run, episodes=0)
 
 
+def test_policy_evaluation_repeats_the_logged_evaluations_of_a_learning_run(tmp_path):
+    """A run that learns (the policy, hence the actions, depend on the normalised
+    observation): every checkpoint evaluated afterwards gives exactly the episode rewards
+    and falls that training's evaluation logged at that step.  The final model is one PPO
+    update later than the evaluation logged at the last step (SB3 evaluates during the
+    rollout, before the update that ends it), so its evaluation is a new point."""
+    out = tmp_path / "run"
+    kwargs = {"episode_duration": 1.0,
+              "pushes": {"magnitude": [0.5, 2.5], "unit": "jcap", "interval": [0.1, 0.2], "max_pushes": 1}}
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), "--algo", "ppo", "--env", "balance_env/HOAP1Stand-v2",
+         "--action-mode", "posture_offset", "--n-envs", "1", "--timesteps", "384", "--hyperparams", "n_steps=128",
+         "batch_size=64", "n_epochs=2", "learning_rate=0.003", "target_kl=null", "--env-kwargs", json.dumps(kwargs),
+         "--eval-freq", "128", "--eval-episodes", "4", "--checkpoint-freq", "128", "--out", str(out),
+         "--no-progress", "--verbose", "0"],
+        cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr
+    logged = np.load(out / "evaluations.npz")
+    assert logged["timesteps"].tolist() == [128, 256, 384]
+    curve = dict(eval_curve(out))
+    for k, step in enumerate(logged["timesteps"].tolist()):
+        got = policy_evaluation(out, f"checkpoints/rl_model_{step}_steps.zip")
+        assert got["num_timesteps"] == step and got["episodes"] == 4
+        assert got["rewards"] == logged["results"][k].tolist()
+        assert got["fall_rate"] == pytest.approx(curve[step])
+    assert not np.array_equal(logged["results"][0], logged["results"][2])  # the policy moved
+    final = policy_evaluation(out)
+    assert final["num_timesteps"] == 384 and final["rewards"] != logged["results"][2].tolist()
+    assert policy_evaluation(out, episodes=2)["rewards"] == final["rewards"][:2]
+    with pytest.raises(ConfigError, match="no model"):
+        policy_evaluation(out, "checkpoints/rl_model_999_steps.zip")
+
+
 def test_plot_curves_script_writes_png_and_json(frozen_run, tmp_path):
     png, js = tmp_path / "c.png", tmp_path / "c.json"
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), f"frozen={frozen_run}",
@@ -150,37 +185,50 @@ def _fake_sweep(frozen_run: Path, root: Path, finals: dict[int, float]) -> Path:
 def test_bundle_agent_takes_the_median_seed_and_loads(frozen_run, tmp_path):
     from balance_env.agents import load_agent
 
+    # the seeds' *logged* last evaluations differ; their final models (the frozen policy)
+    # evaluate alike, so the tie goes by seed number: seed 1
     sweep = _fake_sweep(frozen_run, tmp_path, {0: 0.5, 1: 0.1, 2: 0.3})
     dest = tmp_path / "pretrained"
     dest.mkdir()
     cmd = [sys.executable, str(ROOT / "scripts" / "bundle_agent.py"), str(sweep), "--name", "cfg", "--dest", str(dest)]
-    proc = subprocess.run(cmd, cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr
-    target = dest / "cfg_seed2"  # sorted (0.1, s1), (0.3, s2), (0.5, s0): the middle one
-    assert sorted(p.name for p in dest.iterdir()) == ["cfg_seed2"]
+    target = dest / "cfg_seed1"
+    assert sorted(p.name for p in dest.iterdir()) == ["cfg_seed1"]
     assert {p.name for p in target.iterdir()} == {"model.zip", "vecnormalize.pkl", "config.yml", "result.yml",
                                                   "progress.csv", "training_curves.png", "selection.yml"}
     sel = yaml.safe_load((target / "selection.yml").read_text())
-    assert sel["chosen_seed"] == 2 and [r["final_fall_rate"] for r in sel["seeds"]] == [0.5, 0.1, 0.3]
-    assert all(r["segments"] == 1 and r["wall_time_s"] > 0 for r in sel["seeds"])
-    assert eval_curve(target)[-1] == (512, 0.3)
+    zero = zero_action_reference(frozen_run)["fall_rate"]
+    assert sel["chosen_seed"] == 1 and [r["final_fall_rate"] for r in sel["seeds"]] == [zero] * 3
+    assert [r["last_logged_fall_rate"] for r in sel["seeds"]] == [0.5, 0.1, 0.3]
+    assert all(r["segments"] == 1 and r["wall_time_s"] > 0 and r["num_timesteps"] == 512 for r in sel["seeds"])
+    assert eval_curve(target)[-1] == (512, 0.1)
     agent = load_agent(f"ppo:{target / 'model.zip'}")
     assert agent.action_mode == "posture_offset" and agent.vecnormalize is not None
     again = subprocess.run(cmd, cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
     assert again.returncode != 0 and "exists; pass --force" in again.stderr
 
-    # ties go by seed number, and an unfinished seed is refused
-    (tmp_path / "t").mkdir()
-    tied = _fake_sweep(frozen_run, tmp_path / "t", {0: 0.2, 1: 0.2, 2: 0.4})
+    # the order: (final fall rate, seed); an unfinished seed, or seeds stopped at different steps, are refused
     from importlib import util
 
     spec = util.spec_from_file_location("bundle_agent", ROOT / "scripts" / "bundle_agent.py")
     mod = util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert mod.choose(tied)[0] == 1
+
+    def logged(run):  # stands in for the final evaluation: the fake sweeps' last logged rates
+        rate = eval_curve(run)[-1][1]
+        return {"fall_rate": rate, "falls": round(6 * rate), "episodes": 6}
+
+    assert mod.choose(sweep, evaluate=logged)[0] == 2  # (0.1, s1), (0.3, s2), (0.5, s0): the middle one
+    (tmp_path / "t").mkdir()
+    tied = _fake_sweep(frozen_run, tmp_path / "t", {0: 0.2, 1: 0.2, 2: 0.4})
+    assert mod.choose(tied, evaluate=logged)[0] == 1
+    (tied / "seed_2" / "result.yml").write_text("status: completed\nnum_timesteps: 256\n")
+    with pytest.raises(SystemExit, match="different steps"):
+        mod.choose(tied, evaluate=logged)
     (tied / "seed_0" / "result.yml").write_text("status: interrupted\n")
     with pytest.raises(SystemExit, match="not finished"):
-        mod.choose(tied)
+        mod.choose(tied, evaluate=logged)
 
 
 def test_headline_table_aggregates_seeds_against_both_references(tmp_path):

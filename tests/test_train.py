@@ -356,6 +356,19 @@ def test_resume_continues_counter_optimiser_and_normalisation(algo, tiny_run, tm
     assert (out / "config.yml").read_text() == before
 
 
+def test_resumed_run_checkpoints_and_evaluates_on_the_multiples_of_its_periods(tiny_run, tmp_path):
+    """Resumed at 512 steps with periods of 384: checkpoints and evaluations at 768, 1152
+    and 1536, where a run that never stopped has them (before: at 896 and 1280, the
+    periods counted from the resume)."""
+    out = tmp_path / "run"
+    shutil.copytree(tiny_run("ppo", "residual"), out)
+    run_train(["--resume", str(out / "checkpoints" / "rl_model_512_steps.zip"), "--timesteps", "1536",
+               "--checkpoint-freq", "384", "--eval-freq", "384"])
+    made = sorted(int(p.stem.split("_")[2]) for p in (out / "checkpoints").glob("rl_model_*_steps.zip"))
+    assert made == [512, 768, 1024, 1152, 1536]  # 512 and 1024 from the first segment
+    assert np.load(out / "eval_resume1" / "evaluations.npz")["timesteps"].tolist() == [768, 1152, 1536]
+
+
 def _signal_once_ready(proc: subprocess.Popen, ready, sig, timeout: float, settle: float, poll: float = 0.1):
     """Wait until ``ready()`` (failing if ``proc`` exits or ``timeout`` s pass), let it run
     ``settle`` s more, send ``sig``; returns (stdout, stderr).  Kills ``proc`` if it hangs."""
