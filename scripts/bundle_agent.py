@@ -15,7 +15,8 @@ log), ``training_curves.png`` and ``selection.yml`` (the rule, every seed's fina
 rate and step, the chosen seed, the sweep's command).  ``ppo:<name>_seed<k>`` then
 loads it, and the benchmark aggregates agents named ``*_seed<k>`` per configuration.
 Refuses a sweep whose seeds have not all finished (``result.yml`` status ``completed``)
-or stopped at different steps, and an existing target (``--force`` replaces it).
+or have different totals (``n_timesteps``; the last rollout overshoots it by less than
+one rollout), and an existing target (``--force`` replaces it).
 """
 
 from __future__ import annotations
@@ -55,9 +56,13 @@ def choose(sweep: Path, evaluate=policy_evaluation) -> tuple[int, Path, list[dic
         if (result or {}).get("status") != "completed":
             raise SystemExit(f"{run}: not finished (result.yml status {(result or {}).get('status')!r}); "
                              f"resume the sweep first: train.py --resume {sweep}")
-        rows.append({"seed": seed, "run": str(run), "num_timesteps": result.get("num_timesteps")})
-    if len({r["num_timesteps"] for r in rows}) != 1:
-        raise SystemExit(f"the seeds stopped at different steps: { {r['seed']: r['num_timesteps'] for r in rows} }")
+        target = yaml.safe_load((run / "config.yml").read_text()).get("n_timesteps")
+        if target is None or (result.get("num_timesteps") or 0) < target:
+            raise SystemExit(f"{run}: {result.get('num_timesteps')} steps, short of the run's total {target}")
+        rows.append({"seed": seed, "run": str(run), "num_timesteps": result.get("num_timesteps"),
+                     "n_timesteps": target})
+    if len({r["n_timesteps"] for r in rows}) != 1:  # the last rollout may overshoot the total, differently
+        raise SystemExit(f"the seeds have different totals: { {r['seed']: r['n_timesteps'] for r in rows} }")
     for r in rows:
         run = Path(r["run"])
         curve = eval_curve(run)
@@ -119,7 +124,7 @@ def main(argv=None) -> None:
         mark = "  <- bundled" if r["seed"] == seed else ""
         print(f"seed {r['seed']}: final fall rate {r['final_fall_rate']:.3f} "
               f"({r['final_falls']}/{r['final_episodes']}) at {r['num_timesteps']} steps; "
-              f"last logged {r['last_logged_fall_rate']} at {r['last_logged_step']}{mark}")
+              f"last logged {r['last_logged_fall_rate']:.2f} at {r['last_logged_step']}{mark}")
     print(f"wrote {target}")
 
 

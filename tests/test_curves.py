@@ -223,8 +223,15 @@ def test_bundle_agent_takes_the_median_seed_and_loads(frozen_run, tmp_path):
     (tmp_path / "t").mkdir()
     tied = _fake_sweep(frozen_run, tmp_path / "t", {0: 0.2, 1: 0.2, 2: 0.4})
     assert mod.choose(tied, evaluate=logged)[0] == 1
+    (tied / "seed_1" / "result.yml").write_text("status: completed\nnum_timesteps: 640\n")  # overshot: fine
+    assert mod.choose(tied, evaluate=logged)[0] == 1
     (tied / "seed_2" / "result.yml").write_text("status: completed\nnum_timesteps: 256\n")
-    with pytest.raises(SystemExit, match="different steps"):
+    with pytest.raises(SystemExit, match="256 steps, short of the run's total 512"):
+        mod.choose(tied, evaluate=logged)
+    (tied / "seed_2" / "result.yml").write_text("status: completed\nnum_timesteps: 512\n")
+    cfg2 = tied / "seed_2" / "config.yml"
+    cfg2.write_text(cfg2.read_text().replace("n_timesteps: 512", "n_timesteps: 500"))
+    with pytest.raises(SystemExit, match="different totals"):
         mod.choose(tied, evaluate=logged)
     (tied / "seed_0" / "result.yml").write_text("status: interrupted\n")
     with pytest.raises(SystemExit, match="not finished"):

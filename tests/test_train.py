@@ -560,6 +560,24 @@ def test_bundled_agents_by_name(tmp_path):
         load_agent("ppo:no_such_agent")
 
 
+def test_bundled_posture_offset_agent_survives_the_soft_servo_walk_the_pure_method_falls_in():
+    """The issue-13 agent (the median seed by its final evaluation, selection.yml) loads by
+    name over cog_jacobian_robust, and reproduces the benchmark on walk-soft-servo
+    scenario 3 (seed 0 of the standard comparison): it walks, the pure method falls."""
+    from balance_env.benchmark.runner import run_episode
+    from balance_env.benchmark.suites import make_suite
+
+    name = "walk_posture_offset_ppo_seed0"
+    agent = load_agent(f"ppo:{name}")
+    assert (agent.env_id, agent.action_mode) == ("balance_env/HOAP1Walk-v2", "posture_offset")
+    assert agent.env_kwargs["controller"] == "cog_jacobian_robust" and agent.env_kwargs["action_filter"] == 0.0
+    sel = yaml.safe_load((bundled_agents()[name].parent / "selection.yml").read_text())
+    assert sel["chosen_seed"] == 0 and [r["final_falls"] for r in sel["seeds"]] == [6, 1, 8]
+    sc = make_suite("walk-soft-servo", 40, seed=0)[3]
+    assert run_episode("cog_jacobian", sc)["fallen"]
+    assert not run_episode(f"ppo:{name}", sc)["fallen"]
+
+
 def test_load_agent_without_config_needs_the_action_mode(saved_ppo, tmp_path):
     bare = tmp_path / "bare"
     bare.mkdir()
