@@ -1,6 +1,7 @@
 """Learning curves of one or more train.py sweeps (or runs), side by side: the held-out
 evaluation fall rate against environment steps, one thin line per seed, the seed mean in
-bold, and (``--reference``) the zero action on the same evaluation episodes dashed.
+bold (over the seeds' k-th evaluations, at their mean step), and (``--reference``) the
+zero action on the same evaluation episodes dashed.
 
     python scripts/plot_curves.py posture_offset=runs/walk_posture_offset \\
         joint_residual=runs/walk_joint_residual --reference posture_offset,joint_residual \\
@@ -66,10 +67,12 @@ def plot(data: dict, path: Path) -> None:
             xs, ys = zip(*cv)
             ax.plot(xs, ys, color=c, alpha=0.35, lw=0.8)
         if curves:
-            common = sorted(set.intersection(*[{x for x, _ in cv} for cv in curves]))
-            if common:
-                mean = [np.mean([dict(cv)[x] for cv in curves]) for x in common]
-                ax.plot(common, mean, color=c, lw=2.0, label=f"{label} ({len(curves)} seeds)")
+            # the seeds' k-th evaluations, at their mean step: runs resumed before 2026-12-16
+            # evaluated off the multiples of eval_freq, so their steps differ by seed
+            n = min(len(cv) for cv in curves)
+            xs = [float(np.mean([cv[k][0] for cv in curves])) for k in range(n)]
+            mean = [float(np.mean([cv[k][1] for cv in curves])) for k in range(n)]
+            ax.plot(xs, mean, color=c, lw=2.0, label=f"{label} ({len(curves)} seeds)")
         refs = [s["zero_action"]["fall_rate"] for s in d["seeds"].values() if "zero_action" in s]
         if refs:
             ax.axhline(float(np.mean(refs)), color=c, ls="--", lw=1.0,
@@ -112,7 +115,8 @@ def main(argv=None) -> None:
     for label, d in data.items():
         for seed, s in d["seeds"].items():
             ref = s.get("zero_action")
-            print(f"{label} seed {seed}: {len(s['curve'])} evaluations, last {s['final_fall_rate']} at step "
+            last = "none" if s["final_fall_rate"] is None else f"{s['final_fall_rate']:.2f}"
+            print(f"{label} seed {seed}: {len(s['curve'])} evaluations, last {last} at step "
                   f"{s['final_step']}" + (f"; zero action {ref['fall_rate']:.2f} ({ref['falls']}/{ref['episodes']})"
                                           if ref else ""))
 
