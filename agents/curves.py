@@ -131,6 +131,17 @@ def _config(run: Path) -> RunConfig:
         return RunConfig.from_dict(yaml.safe_load(f), where=str(Path(run) / CONFIG_NAME))
 
 
+def _eval_setup(run: Path, episodes: int | None) -> tuple[RunConfig, int, int]:
+    """The run's config, its evaluation env's seed and the episode count (its own unless
+    ``episodes`` is given) that its ``eval/fall_rate`` used."""
+    cfg = _config(run)
+    seeds = cfg.seeds if "eval_env" in cfg.seeds else cfg.validate().seeds
+    n = int(episodes if episodes is not None else cfg.training.eval_episodes)
+    if n < 1:
+        raise ConfigError(f"episodes must be >= 1, got {n}")
+    return cfg, int(seeds["eval_env"]), n
+
+
 def zero_action_reference(run: str | Path, episodes: int | None = None) -> dict:
     """The zero action on the run's own evaluation episodes (same env, kwargs, seed and
     count as its ``eval/fall_rate``): ``{"fall_rate", "falls", "episodes", "seed"}``.
@@ -139,16 +150,12 @@ def zero_action_reference(run: str | Path, episodes: int | None = None) -> dict:
 
     import balance_env  # noqa: F401  (registers the ids)
 
-    cfg = _config(Path(run))
-    seeds = cfg.seeds if "eval_env" in cfg.seeds else cfg.validate().seeds
-    n = int(episodes if episodes is not None else cfg.training.eval_episodes)
-    if n < 1:
-        raise ConfigError(f"episodes must be >= 1, got {n}")
+    cfg, seed, n = _eval_setup(Path(run), episodes)
     env = gym.make(cfg.env_id, action_mode=cfg.action_mode, **cfg.env_kwargs)
     falls = 0
     try:
         zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-        env.reset(seed=int(seeds["eval_env"]))
+        env.reset(seed=seed)
         for i in range(n):
             if i:
                 env.reset()
@@ -159,7 +166,7 @@ def zero_action_reference(run: str | Path, episodes: int | None = None) -> dict:
             falls += bool(info.get("fallen", False))
     finally:
         env.close()
-    return {"fall_rate": falls / n, "falls": falls, "episodes": n, "seed": int(seeds["eval_env"])}
+    return {"fall_rate": falls / n, "falls": falls, "episodes": n, "seed": seed}
 
 
 def policy_evaluation(run: str | Path, model: str | Path = "final_model.zip",
@@ -180,22 +187,19 @@ def policy_evaluation(run: str | Path, model: str | Path = "final_model.zip",
     import balance_env  # noqa: F401  (registers the ids)
 
     from .envs import make_vec_env
+    from .files import find_companion
     from .models import get_algo_class
 
     run = Path(run)
-    cfg = _config(run)
-    seeds = cfg.seeds if "eval_env" in cfg.seeds else cfg.validate().seeds
-    n = int(episodes if episodes is not None else cfg.training.eval_episodes)
-    if n < 1:
-        raise ConfigError(f"episodes must be >= 1, got {n}")
+    cfg, seed, n = _eval_setup(run, episodes)
     model_path = Path(model) if Path(model).is_absolute() or Path(model).exists() else run / model
     if not model_path.is_file():
         raise ConfigError(f"no model {model_path}; expected final_model.zip or checkpoints/rl_model_<N>_steps.zip")
     norm = cfg.normalize()
     if vecnormalize is None and norm is not None:
-        m = re.match(r"^rl_model_(\d+)_steps\.zip$", model_path.name)
-        vecnormalize = (model_path.parent / f"rl_model_vecnormalize_{m.group(1)}_steps.pkl" if m
-                        else model_path.parent / "vecnormalize.pkl")
+        vecnormalize, tried = find_companion(model_path, "vecnormalize")
+        if vecnormalize is None:
+            raise ConfigError(f"no VecNormalize statistics for {model_path}; tried {', '.join(map(str, tried))}")
     env = make_vec_env(cfg.env_id, cfg.action_mode, cfg.env_kwargs, 1, subproc=False)
     try:
         if norm is not None:
@@ -208,12 +212,12 @@ def policy_evaluation(run: str | Path, model: str | Path = "final_model.zip",
             if locals_["done"]:
                 falls.append(bool(locals_["info"].get("fallen", False)))
 
-        env.seed(int(seeds["eval_env"]))
+        env.seed(seed)
         rewards, _ = evaluate_policy(agent, env, n_eval_episodes=n, deterministic=True, callback=_on_step,
                                      warn=False, return_episode_rewards=True)
     finally:
         env.close()
-    return {"fall_rate": sum(falls) / n, "falls": int(sum(falls)), "episodes": n, "seed": int(seeds["eval_env"]),
+    return {"fall_rate": sum(falls) / n, "falls": int(sum(falls)), "episodes": n, "seed": seed,
             "rewards": [float(r) for r in rewards], "model": str(model_path),
             "num_timesteps": int(agent.num_timesteps)}
 
