@@ -31,6 +31,10 @@ action acts on the controller: :meth:`ActionMode.apply` sets the controller's kn
                    their null space (trunk, arms, and the legs' free directions).  Raw
                    ``joint_offset`` on the legs tilts the soles: 0.003 rad held constant
                    makes a third of the training walks fall (README).
+``residual_posture_offset``  both: the 3 COG residuals first, then the n posture offsets.
+                   The combined mode whose two parts both act inside the method (phase 1's
+                   COG displacement, phase 2's target posture), so that neither tilts a
+                   sole the way a raw joint offset does.
 =================  ========================================================================
 
 Per joint rather than per group (trunk/hips, arms, legs): a group would tie, e.g., the
@@ -176,9 +180,20 @@ class _PostureOffset(_PerJoint):
     keyword, scale = "posture_offset", "joint_offset_scale"
 
 
+class _ResidualPostureOffset(ActionMode):
+    name = "residual_posture_offset"
+
+    def size(self) -> int:
+        return 3 + self.n_joints
+
+    def apply(self, controller, a):
+        return {"dx_residual": a[:3] * self.scales["residual_scale"],
+                "posture_offset": a[3:] * self.scales["joint_offset_scale"]}
+
+
 _MODES: dict[str, type[ActionMode]] = {m.name: m for m in (_Gains, _Weights, _GainsWeights, _Residual,
                                                            _JointResidual, _JointOffset, _ResidualJointOffset,
-                                                           _PostureOffset)}
+                                                           _PostureOffset, _ResidualPostureOffset)}
 #: The action modes' names.
 ACTION_MODES = tuple(_MODES)
 

@@ -8,7 +8,8 @@ action is the pure method exactly (same trajectory, bit for bit).
 The environment is assembled from rooms of its own:
 
 * action modes (``gains``, ``weights``, ``gains_weights``, ``residual``,
-  ``joint_residual``, ``joint_offset``, ``residual_joint_offset``):
+  ``joint_residual``, ``joint_offset``, ``residual_joint_offset``, ``posture_offset``,
+  ``residual_posture_offset``):
   :mod:`balance_env.actions` (space, scales, how an action acts);
 * the observation layout (``com_error``, ``com_vel``, ``zmp``, ``zmp_ref``,
   ``trunk_quat``, ``trunk_angvel``, ``joint_error``, ``joint_vel``, ``sole_forces``,
@@ -105,7 +106,8 @@ class BalanceEnv(gym.Env):
         action_filter: τ (s) of a 1 kHz low-pass on the joint offsets of the
             ``joint_offset``, ``residual_joint_offset`` and ``joint_residual`` modes
             (:class:`balance_env.controllers.OffsetFilter`); 0 (default): none.  Refused
-            for the other modes (``posture_offset``'s offsets are a phase-2 target, which
+            for the other modes (``posture_offset``'s offsets, also those of
+            ``residual_posture_offset``, are a phase-2 target, which
             phase 2 already smooths).
         observation_extras: extra observation entries (``"all"`` or names from
             :data:`balance_env.observations.OBSERVATION_EXTRAS`; default none).

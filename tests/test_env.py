@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import balance_env
+from balance_env.actions import make_action_mode
 from balance_env.controllers import make_controller
 from balance_env.env import ACTION_MODES, BalanceEnv
 from balance_env.observations import OBSERVATION_EXTRAS
@@ -600,6 +601,40 @@ def test_action_filter_is_refused_where_it_would_do_nothing(mode):
     with pytest.raises(balance_env.BalanceEnvError, match=f"action_filter=0.05 s applies to .* not '{mode}'"):
         BalanceEnv(action_mode=mode, action_filter=0.05)
     assert BalanceEnv(action_mode=mode, action_filter=0.0).action_filter == 0.0
+
+
+def test_residual_posture_offset_is_its_two_parts_bit_for_bit():
+    """The combined mode is ``residual`` and ``posture_offset`` together: with either part
+    zero it walks exactly as the other mode alone with the same numbers, both parts act,
+    and extreme actions keep the offset of phase 2's target posture at the scale."""
+    rng = np.random.default_rng(4)
+    n = balance_env.hoap1().n_joints
+    res = rng.choice([-1.0, 1.0], size=(40, 3))
+    post = rng.uniform(-1, 1, size=(40, n))
+
+    def walk(mode, actions):
+        env = BalanceEnv(pattern="walk", action_mode=mode, pushes=None, joint_offset_scale=0.02,
+                         controller="cog_jacobian_robust")
+        env.reset(seed=1)
+        for a in actions:
+            _, _, term, _, _ = env.step(a.astype(np.float32))
+            assert not term
+        return env.sim.data.qpos.copy()
+
+    zeros3, zerosn = np.zeros((40, 3)), np.zeros((40, n))
+    combined_res = walk("residual_posture_offset", np.hstack([res, zerosn]))
+    combined_post = walk("residual_posture_offset", np.hstack([zeros3, post]))
+    assert np.array_equal(combined_res, walk("residual", res))
+    assert np.array_equal(combined_post, walk("posture_offset", post))
+    both = walk("residual_posture_offset", np.hstack([res, post]))
+    zero = walk("residual_posture_offset", np.hstack([zeros3, zerosn]))
+    for q in (combined_res, combined_post, both):
+        assert np.max(np.abs(q - zero)) > 1e-5  # each part moves the robot
+    assert not np.array_equal(both, combined_res) and not np.array_equal(both, combined_post)
+    mode = make_action_mode("residual_posture_offset", n, joint_offset_scale=0.02)
+    kw = mode.apply(None, np.ones(3 + n))
+    assert set(kw) == {"dx_residual", "posture_offset"}
+    assert np.all(kw["dx_residual"] == 5e-5) and np.all(kw["posture_offset"] == 0.02)
 
 
 def test_posture_offset_keeps_the_soles_flat_where_joint_offset_tilts_them():

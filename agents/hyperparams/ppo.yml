@@ -91,6 +91,10 @@ balance_env/HOAP1Stand-v2-posture_offset: &stand_posture_offset  # offsets in th
   <<: *ppo_method
   n_timesteps: 2000000
   env_kwargs: *stand_training_worlds
+balance_env/HOAP1Stand-v2-residual_posture_offset: &stand_residual_posture_offset
+  <<: *ppo_method
+  n_timesteps: 2000000
+  env_kwargs: *stand_training_worlds
 balance_env/HOAP1Stand-v2-joint_residual: &stand_joint_residual
   <<: *ppo_pure_rl
   env_kwargs: *stand_training_worlds
@@ -137,9 +141,24 @@ balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the 
     <<: *walk_training_worlds
     controller: cog_jacobian_robust
     joint_offset_scale: 0.02
-balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual
+balance_env/HOAP1Walk-v2-residual_posture_offset: &walk_residual_posture_offset  # issue 13's combined mode:
+  # the COG residual (phase 1) and the posture offsets (phase 2) together, both inside the
+  # method; everything else as the posture_offset headline, so the two curves differ by
+  # the residual's three numbers only.
+  <<: *walk_posture_offset
+balance_env/HOAP1Walk-v2-joint_residual: &walk_joint_residual  # issue 13's pure-RL baseline: no balancer
+  # The posture_offset headline's budget, lr, target_kl and exploration, so that the two
+  # curves differ by the analytic prior only: |a| = 1 is 0.1 rad here, so log_std_init
+  # -3.6 is the headline's 0.0027 rad (0.02 rad x e^-2).  At -1 (the pure-RL default,
+  # 0.037 rad of white noise per joint at 100 Hz) nearly every training walk falls.
   <<: *ppo_pure_rl
-  n_timesteps: 5000000
+  n_timesteps: 2000000
+  learning_rate: 1.0e-4
+  target_kl: 0.02
+  policy_kwargs:
+    net_arch: {pi: [256, 256], vf: [256, 256]}
+    log_std_init: -3.6
+    ortho_init: true
   env_kwargs: *walk_training_worlds
 
 # ---------------------------------------------------------------- the older ids (-v1, -v0)

@@ -77,6 +77,10 @@ balance_env/HOAP1Stand-v2-posture_offset: &stand_posture_offset  # offsets in th
   <<: *sac_method
   n_timesteps: 2000000
   env_kwargs: *stand_training_worlds
+balance_env/HOAP1Stand-v2-residual_posture_offset: &stand_residual_posture_offset
+  <<: *sac_method
+  n_timesteps: 2000000
+  env_kwargs: *stand_training_worlds
 balance_env/HOAP1Stand-v2-joint_residual: &stand_joint_residual
   <<: *sac_pure_rl
   env_kwargs: *stand_training_worlds
@@ -105,6 +109,10 @@ balance_env/HOAP1Walk-v2-residual_joint_offset: &walk_residual_joint_offset
   n_timesteps: 2000000
   env_kwargs: *walk_training_worlds
 balance_env/HOAP1Walk-v2-posture_offset: &walk_posture_offset  # offsets in the null space of the feet/COG constraints
+  <<: *sac_method
+  n_timesteps: 2000000
+  env_kwargs: *walk_training_worlds
+balance_env/HOAP1Walk-v2-residual_posture_offset: &walk_residual_posture_offset
   <<: *sac_method
   n_timesteps: 2000000
   env_kwargs: *walk_training_worlds
