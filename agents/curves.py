@@ -142,16 +142,41 @@ def _eval_setup(run: Path, episodes: int | None) -> tuple[RunConfig, int, int]:
     return cfg, int(seeds["eval_env"]), n
 
 
-def zero_action_reference(run: str | Path, episodes: int | None = None) -> dict:
+def zero_action_reference(run: str | Path, episodes: int | None = None, controller: str | None = None) -> dict:
     """The zero action on the run's own evaluation episodes (same env, kwargs, seed and
-    count as its ``eval/fall_rate``): ``{"fall_rate", "falls", "episodes", "seed"}``.
-    The zero action needs neither the policy nor the normalisation statistics."""
+    count as its ``eval/fall_rate``): ``{"fall_rate", "falls", "episodes", "seed",
+    "controller"}``.  The zero action needs neither the policy nor the normalisation
+    statistics.
+
+    ``controller`` (a name of :data:`balance_env.controllers.CONTROLLERS`) runs that
+    controller instead of the run's own on the evaluation env's seed, e.g. the pure
+    method on a pure-RL run's evaluation walks.  It is run as the zero action of
+    ``residual`` mode (``joint_residual`` for ``open_loop``), which is that controller bit
+    for bit; the run's ``action_filter`` is dropped (a zero action is not filtered).
+
+    Which walks: the env draws an episode's world at reset and its push when the push
+    comes, from one generator.  Two policies (or controllers) therefore see the same walks
+    until one of them ends an episode before its push (a fall with no push, or before
+    it); from there on their walks are other draws from the same distribution.  The
+    reference is the same walks as the policy's evaluation exactly when neither falls
+    before a push."""
     import gymnasium as gym
 
     import balance_env  # noqa: F401  (registers the ids)
+    from balance_env.controllers import controller_config
 
     cfg, seed, n = _eval_setup(Path(run), episodes)
-    env = gym.make(cfg.env_id, action_mode=cfg.action_mode, **cfg.env_kwargs)
+    mode, kwargs = cfg.action_mode, dict(cfg.env_kwargs)
+    if controller is not None:
+        controller_config(controller)  # a clear error naming the known ones
+        kwargs["controller"] = controller
+        kwargs.pop("action_filter", None)
+        if controller == "open_loop":
+            mode = "joint_residual"
+        elif mode == "joint_residual":
+            mode = "residual"
+    env = gym.make(cfg.env_id, action_mode=mode, **kwargs)
+    controller = env.unwrapped.controller_name
     falls = 0
     try:
         zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
@@ -166,7 +191,7 @@ def zero_action_reference(run: str | Path, episodes: int | None = None) -> dict:
             falls += bool(info.get("fallen", False))
     finally:
         env.close()
-    return {"fall_rate": falls / n, "falls": falls, "episodes": n, "seed": seed}
+    return {"fall_rate": falls / n, "falls": falls, "episodes": n, "seed": seed, "controller": controller}
 
 
 def policy_evaluation(run: str | Path, model: str | Path = "final_model.zip",

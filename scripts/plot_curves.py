@@ -10,6 +10,12 @@ zero action on the same evaluation episodes dashed.
 Each argument is ``LABEL=PATH`` (or a PATH, labelled by its folder name).  The JSON holds
 every point of every curve, the zero-action references and, per seed, the final fall
 rate and the first step at or below the reference (see agents/curves.py).
+
+``--levels cog_jacobian,cog_jacobian_robust`` also runs those controllers on every seed's
+evaluation env (``zero_action_reference(run, controller=...)``), draws their seed-mean
+fall rates dotted, and gives per seed the first step at or below each: the steps a
+configuration needs to reach, e.g., the pure method's fall rate (issue 13's
+steps-to-a-fall-rate).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from balance_env.agents.curves import eval_curve, runs_of, steps_to_fall_rate, zero_action_reference  # noqa: E402
 
+from balance_env.controllers import CONTROLLERS  # noqa: E402
 from balance_env.plots import _plt, save_figure  # noqa: E402
 
 
@@ -37,8 +44,9 @@ def parse_source(s: str) -> tuple[str, Path]:
     return Path(s).name, Path(s)
 
 
-def collect(sources: list[tuple[str, Path]], reference: bool | set[str]) -> dict:
-    """``reference``: True (every source), False, or the labels that get the zero action."""
+def collect(sources: list[tuple[str, Path]], reference: bool | set[str], levels: tuple[str, ...] = ()) -> dict:
+    """``reference``: True (every source), False, or the labels that get the zero action;
+    ``levels``: controllers run on every seed's evaluation env."""
     out = {}
     for label, path in sources:
         seeds = {}
@@ -51,6 +59,10 @@ def collect(sources: list[tuple[str, Path]], reference: bool | set[str]) -> dict
                 ref = zero_action_reference(run)
                 entry["zero_action"] = ref
                 entry["steps_to_zero_action_level"] = steps_to_fall_rate(curve, ref["fall_rate"])
+            if levels:
+                entry["levels"] = {c: zero_action_reference(run, controller=c) for c in levels}
+                entry["steps_to_level"] = {c: steps_to_fall_rate(curve, r["fall_rate"])
+                                           for c, r in entry["levels"].items()}
             seeds[str(seed)] = entry
         out[label] = {"path": str(path), "seeds": seeds}
     return out
@@ -77,6 +89,10 @@ def plot(data: dict, path: Path) -> None:
         if refs:
             ax.axhline(float(np.mean(refs)), color=c, ls="--", lw=1.0,
                        label=f"{label}: zero action ({np.mean(refs):.2f})")
+        for ctrl in dict.fromkeys(k for s in d["seeds"].values() for k in s.get("levels", {})):
+            lv = [s["levels"][ctrl]["fall_rate"] for s in d["seeds"].values() if ctrl in s.get("levels", {})]
+            ax.axhline(float(np.mean(lv)), color=c, ls=":", lw=1.0,
+                       label=f"{label}: {ctrl} on its walks ({np.mean(lv):.2f})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("eval fall rate (held-out episodes)")
     ax.set_ylim(-0.03, 1.03)
@@ -92,6 +108,9 @@ def main(argv=None) -> None:
                     help="also run the zero action on each seed's evaluation episodes (costs simulation time): "
                          "for every source, or for the sources with these labels (runs whose zero action is "
                          "the same controller on the same episodes need it once)")
+    ap.add_argument("--levels", default="", metavar="CONTROLLER,...",
+                    help="controllers (balance_env.controllers.CONTROLLERS) run on every seed's evaluation env; "
+                         "their fall rates are drawn dotted and each seed's first step at or below them is given")
     ap.add_argument("--out", type=Path, default=Path("learning_curves.png"), help="PNG path")
     ap.add_argument("--json", type=Path, default=None, help="also write the curves and references here")
     args = ap.parse_args(argv)
@@ -105,7 +124,11 @@ def main(argv=None) -> None:
         if unknown:
             raise SystemExit(f"--reference: no source labelled {', '.join(sorted(unknown))}; labels: "
                              f"{', '.join(label for label, _ in sources)}")
-    data = collect(sources, reference)
+    levels = tuple(c for c in args.levels.split(",") if c)
+    unknown = [c for c in levels if c not in CONTROLLERS]
+    if unknown:
+        raise SystemExit(f"--levels: unknown controller(s) {', '.join(unknown)}; known: {', '.join(CONTROLLERS)}")
+    data = collect(sources, reference, levels)
     plot(data, args.out)
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -119,6 +142,9 @@ def main(argv=None) -> None:
             print(f"{label} seed {seed}: {len(s['curve'])} evaluations, last {last} at step "
                   f"{s['final_step']}" + (f"; zero action {ref['fall_rate']:.2f} ({ref['falls']}/{ref['episodes']})"
                                           if ref else ""))
+            for ctrl, lv in s.get("levels", {}).items():
+                print(f"    {ctrl} on its walks {lv['fall_rate']:.2f} ({lv['falls']}/{lv['episodes']}); "
+                      f"first reached at step {s['steps_to_level'][ctrl]}")
 
 
 if __name__ == "__main__":

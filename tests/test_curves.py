@@ -26,6 +26,8 @@ from balance_env.agents.curves import (
     zero_action_reference,
 )
 
+import balance_env
+
 ROOT = Path(__file__).resolve().parents[1]
 SUB_ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 HEADER = "time/total_timesteps,rollout/ep_rew_mean,eval/fall_rate\n"
@@ -102,6 +104,15 @@ def test_zero_action_reference_is_the_frozen_policys_evaluation(frozen_run):
     assert other["episodes"] == 3 and other["falls"] <= ref["falls"]
     with pytest.raises(ConfigError, match="episodes must be >= 1"):
         zero_action_reference(frozen_run, episodes=0)
+    # another controller on the same evaluation env: named, the run's own gives the same
+    assert ref["controller"] == "cog_jacobian"
+    assert zero_action_reference(frozen_run, controller="cog_jacobian") == ref
+    robust = zero_action_reference(frozen_run, controller="cog_jacobian_robust")
+    statue = zero_action_reference(frozen_run, controller="open_loop")
+    assert robust["controller"] == "cog_jacobian_robust" and statue["controller"] == "open_loop"
+    assert robust["episodes"] == statue["episodes"] == 6 and robust["seed"] == statue["seed"] == ref["seed"]
+    with pytest.raises(balance_env.BalanceEnvError, match="unknown controller 'magic'; known: open_loop"):
+        zero_action_reference(frozen_run, controller="magic")
 
 
 def test_policy_evaluation_repeats_the_logged_evaluations_of_a_learning_run(tmp_path):
@@ -161,6 +172,19 @@ def test_plot_curves_script_writes_png_and_json(frozen_run, tmp_path):
                            "--reference", "nope", "--out", str(png)], cwd=ROOT, env=SUB_ENV, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode != 0 and "no source labelled nope; labels: frozen" in proc.stderr
+    # --levels: other controllers on every seed's evaluation env, and the steps to reach them
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), f"frozen={frozen_run}",
+                           "--levels", "cog_jacobian,open_loop", "--out", str(png), "--json", str(js)],
+                          cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    seed = json.loads(js.read_text())["frozen"]["seeds"]["0"]
+    assert seed["levels"]["cog_jacobian"] == ref and seed["steps_to_level"]["cog_jacobian"] == 256
+    assert seed["levels"]["open_loop"] == zero_action_reference(frozen_run, controller="open_loop")
+    assert "cog_jacobian on its walks" in proc.stdout
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), f"frozen={frozen_run}",
+                           "--levels", "magic", "--out", str(png)], cwd=ROOT, env=SUB_ENV, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode != 0 and "--levels: unknown controller(s) magic; known: open_loop" in proc.stderr
 
 
 def _fake_sweep(frozen_run: Path, root: Path, finals: dict[int, float]) -> Path:
