@@ -255,8 +255,10 @@ def curve_rows(path: str | Path, label: str | None = None) -> list[dict]:
 
 
 def steps_to_fall_rate(curve: list[tuple[int, float]], level: float) -> int | None:
-    """The first step at which the curve is at or below ``level`` (None if never)."""
+    """The first step at which the curve is at or below ``level`` (None if never).  Rates
+    are fractions k/n that SB3 logs as ``1 - success rate`` (0.05 arrives as
+    0.050000000000000044), so "at" is within 1e-9."""
     for step, rate in curve:
-        if rate <= level:
+        if rate <= level + 1e-9:
             return step
     return None

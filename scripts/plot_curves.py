@@ -72,6 +72,7 @@ def plot(data: dict, path: Path) -> None:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.0, 3.6))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    drawn: set[tuple[str, float]] = set()
     for i, (label, d) in enumerate(data.items()):
         c = colours[i % len(colours)]
         curves = [s["curve"] for s in d["seeds"].values() if s["curve"]]
@@ -91,8 +92,11 @@ def plot(data: dict, path: Path) -> None:
                        label=f"{label}: zero action ({np.mean(refs):.2f})")
         for ctrl in dict.fromkeys(k for s in d["seeds"].values() for k in s.get("levels", {})):
             lv = [s["levels"][ctrl]["fall_rate"] for s in d["seeds"].values() if ctrl in s.get("levels", {})]
-            ax.axhline(float(np.mean(lv)), color=c, ls=":", lw=1.0,
-                       label=f"{label}: {ctrl} on its walks ({np.mean(lv):.2f})")
+            level = round(float(np.mean(lv)), 6)
+            if (ctrl, level) in drawn:  # sources with the same evaluation env: the same level, drawn once
+                continue
+            drawn.add((ctrl, level))
+            ax.axhline(level, color="0.4", ls=":", lw=1.0, label=f"{ctrl} on the eval walks ({level:.2f})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("eval fall rate (held-out episodes)")
     ax.set_ylim(-0.03, 1.03)

@@ -50,6 +50,9 @@ def test_resumed_segments_merge_without_double_counting(tmp_path):
     assert eval_curve(tmp_path) == [(200, 0.5), (450, 0.3), (550, 0.2)]  # 400 belonged to the abandoned run
     assert steps_to_fall_rate(eval_curve(tmp_path), 0.3) == 450
     assert steps_to_fall_rate(eval_curve(tmp_path), 0.1) is None
+    # a logged 1 - 0.95 is 0.050000000000000044: it is at 1/20, as the zero action's 1/20 is
+    assert steps_to_fall_rate([(100, 0.1), (200, 1 - 0.95)], 1 / 20) == 200
+    assert steps_to_fall_rate([(100, 0.1), (200, 0.1)], 1 / 20) is None
 
 
 def test_training_budget_sums_the_wall_time_of_every_segment(tmp_path):
