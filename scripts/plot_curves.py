@@ -26,6 +26,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -44,10 +45,29 @@ def parse_source(s: str) -> tuple[str, Path]:
     return Path(s).name, Path(s)
 
 
+#: env options that do not change what a named controller's zero action does
+_INERT = ("controller", "action_filter", "gain_range", "weight_range", "residual_scale", "joint_residual_scale",
+          "joint_offset_scale", "observation_extras")
+
+
+def _level(run: Path, controller: str, cache: dict) -> dict:
+    """``zero_action_reference(run, controller=controller)``, run once for all the runs that
+    share an evaluation env (env id, the options that matter, eval seed and episode count):
+    e.g. the same seed of two configurations trained on the same worlds."""
+    cfg = yaml.safe_load((Path(run) / "config.yml").read_text())
+    kwargs = {k: v for k, v in (cfg.get("env_kwargs") or {}).items() if k not in _INERT}
+    key = json.dumps([controller, cfg.get("env_id"), kwargs, (cfg.get("seeds") or {}).get("eval_env"),
+                      (cfg.get("training") or {}).get("eval_episodes")], sort_keys=True, default=str)
+    if key not in cache or (cfg.get("seeds") or {}).get("eval_env") is None:
+        cache[key] = zero_action_reference(run, controller=controller)
+    return cache[key]
+
+
 def collect(sources: list[tuple[str, Path]], reference: bool | set[str], levels: tuple[str, ...] = ()) -> dict:
     """``reference``: True (every source), False, or the labels that get the zero action;
     ``levels``: controllers run on every seed's evaluation env."""
-    out = {}
+    out: dict = {}
+    cache: dict = {}
     for label, path in sources:
         seeds = {}
         for seed, run in runs_of(path):
@@ -60,7 +80,7 @@ def collect(sources: list[tuple[str, Path]], reference: bool | set[str], levels:
                 entry["zero_action"] = ref
                 entry["steps_to_zero_action_level"] = steps_to_fall_rate(curve, ref["fall_rate"])
             if levels:
-                entry["levels"] = {c: zero_action_reference(run, controller=c) for c in levels}
+                entry["levels"] = {c: _level(run, c, cache) for c in levels}
                 entry["steps_to_level"] = {c: steps_to_fall_rate(curve, r["fall_rate"])
                                            for c, r in entry["levels"].items()}
             seeds[str(seed)] = entry

@@ -177,10 +177,12 @@ def test_plot_curves_script_writes_png_and_json(frozen_run, tmp_path):
     assert proc.returncode != 0 and "no source labelled nope; labels: frozen" in proc.stderr
     # --levels: other controllers on every seed's evaluation env, and the steps to reach them
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), f"frozen={frozen_run}",
-                           "--levels", "cog_jacobian,open_loop", "--out", str(png), "--json", str(js)],
-                          cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
+                           f"again={frozen_run}", "--levels", "cog_jacobian,open_loop", "--out", str(png), "--json",
+                           str(js)], cwd=ROOT, env=SUB_ENV, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    seed = json.loads(js.read_text())["frozen"]["seeds"]["0"]
+    data = json.loads(js.read_text())
+    seed = data["frozen"]["seeds"]["0"]
+    assert data["again"]["seeds"]["0"]["levels"] == seed["levels"]  # the same evaluation env: run once
     assert seed["levels"]["cog_jacobian"] == ref and seed["steps_to_level"]["cog_jacobian"] == 256
     assert seed["levels"]["open_loop"] == zero_action_reference(frozen_run, controller="open_loop")
     assert "cog_jacobian on its walks" in proc.stdout
