@@ -45,6 +45,7 @@ def parse_source(s: str) -> tuple[str, Path]:
     return Path(s).name, Path(s)
 
 
+_LEVEL_STYLES = (":", (0, (5, 2, 1, 2)), (0, (1, 4)), (0, (8, 3)))
 #: env options that do not change what a named controller's zero action does
 _INERT = ("controller", "action_filter", "gain_range", "weight_range", "residual_scale", "joint_residual_scale",
           "joint_offset_scale", "observation_extras")
@@ -90,7 +91,7 @@ def collect(sources: list[tuple[str, Path]], reference: bool | set[str], levels:
 
 def plot(data: dict, path: Path) -> None:
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    fig, ax = plt.subplots(figsize=(9.0, 3.6))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     drawn: set[tuple[str, float]] = set()
     for i, (label, d) in enumerate(data.items()):
@@ -116,12 +117,14 @@ def plot(data: dict, path: Path) -> None:
             if (ctrl, level) in drawn:  # sources with the same evaluation env: the same level, drawn once
                 continue
             drawn.add((ctrl, level))
-            ax.axhline(level, color="0.4", ls=":", lw=1.0, label=f"{ctrl} on the eval walks ({level:.2f})")
+            style = _LEVEL_STYLES[(len(drawn) - 1) % len(_LEVEL_STYLES)]
+            ax.axhline(level, color="0.35", ls=style, lw=1.0, label=f"{ctrl} on the eval walks ({level:.2f})")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("eval fall rate (held-out episodes)")
     ax.set_ylim(-0.03, 1.03)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    fig.tight_layout()
     save_figure(fig, path)
 
 
