@@ -194,6 +194,23 @@ def zero_action_reference(run: str | Path, episodes: int | None = None, controll
     return {"fall_rate": falls / n, "falls": falls, "episodes": n, "seed": seed, "controller": controller}
 
 
+#: env options that do not change what a named controller's zero action does
+_INERT_FOR_A_CONTROLLER = ("controller", "action_filter", "gain_range", "weight_range", "residual_scale",
+                           "joint_residual_scale", "joint_offset_scale", "observation_extras")
+
+
+def reference_key(run: str | Path, controller: str, episodes: int | None = None) -> str:
+    """What ``zero_action_reference(run, episodes, controller=controller)`` depends on (env
+    id, the env options that matter to a named controller, eval seed and episode count), as
+    a string: runs with equal keys give the same reference, e.g. the same seed of two
+    configurations trained on the same worlds."""
+    import json
+
+    cfg, seed, n = _eval_setup(Path(run), episodes)
+    kwargs = {k: v for k, v in cfg.env_kwargs.items() if k not in _INERT_FOR_A_CONTROLLER}
+    return json.dumps([controller, cfg.env_id, kwargs, seed, n], sort_keys=True, default=str)
+
+
 def policy_evaluation(run: str | Path, model: str | Path = "final_model.zip",
                       vecnormalize: str | Path | None = None, episodes: int | None = None) -> dict:
     """A saved model of the run (``final_model.zip``, or a checkpoint) on the run's own

@@ -26,11 +26,16 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from balance_env.agents.curves import eval_curve, runs_of, steps_to_fall_rate, zero_action_reference  # noqa: E402
+from balance_env.agents.curves import (  # noqa: E402
+    eval_curve,
+    reference_key,
+    runs_of,
+    steps_to_fall_rate,
+    zero_action_reference,
+)
 
 from balance_env.controllers import CONTROLLERS  # noqa: E402
 from balance_env.plots import _plt, save_figure  # noqa: E402
@@ -46,20 +51,13 @@ def parse_source(s: str) -> tuple[str, Path]:
 
 
 _LEVEL_STYLES = (":", (0, (5, 2, 1, 2)), (0, (1, 4)), (0, (8, 3)))
-#: env options that do not change what a named controller's zero action does
-_INERT = ("controller", "action_filter", "gain_range", "weight_range", "residual_scale", "joint_residual_scale",
-          "joint_offset_scale", "observation_extras")
 
 
 def _level(run: Path, controller: str, cache: dict) -> dict:
     """``zero_action_reference(run, controller=controller)``, run once for all the runs that
-    share an evaluation env (env id, the options that matter, eval seed and episode count):
-    e.g. the same seed of two configurations trained on the same worlds."""
-    cfg = yaml.safe_load((Path(run) / "config.yml").read_text())
-    kwargs = {k: v for k, v in (cfg.get("env_kwargs") or {}).items() if k not in _INERT}
-    key = json.dumps([controller, cfg.get("env_id"), kwargs, (cfg.get("seeds") or {}).get("eval_env"),
-                      (cfg.get("training") or {}).get("eval_episodes")], sort_keys=True, default=str)
-    if key not in cache or (cfg.get("seeds") or {}).get("eval_env") is None:
+    share an evaluation env (``reference_key``)."""
+    key = reference_key(run, controller)
+    if key not in cache:
         cache[key] = zero_action_reference(run, controller=controller)
     return cache[key]
 
