@@ -20,6 +20,21 @@ stored with the results.  For each suite, under ``--out/<suite>/``:
 and, for more than one suite, ``--out/comparison.md``: suites × controllers, each cell
 the fall rate, the paired Δ against the reference and McNemar's p (also printed).
 
+``--suite-seeds 100,101,102`` (or ``development`` = 0,1,2,3,4, ``reporting`` =
+100,101,102: ``balance_env.benchmark.suites.DEVELOPMENT_DRAWS`` / ``REPORTING_DRAWS``;
+not with ``--seed``) runs every suite on several scenario draws, one per suite seed
+(docs/draws.md).  Each draw is a complete results folder as above,
+``--out/<suite>/seed-<S>/`` (resumable draw by draw with ``--resume``), and the draws
+are pooled per suite into
+  pooled.json      per controller the fall rate of every draw and pooled (Wilson
+                   interval), and its paired comparison with the reference per draw and
+                   pooled: Δ = (Σb − Σc)/Σn with a hierarchical bootstrap interval
+                   (``ci95``: draws, then scenarios within levels, then agent seeds) and
+                   the exact stratified McNemar p; a draw with missing episodes is
+                   listed as incomplete and left out of the pooled figures
+  pooled.md        its table (also printed)
+and, for more than one suite, ``--out/pooled.md``: suites × controllers, pooled.
+
 With no arguments (``make evaluate``): the standard comparison, every discriminating
 suite (``balance_env.benchmark.suites``: model error with and without pushes, standing
 and walking, oracle and estimated sensing; soft servos; sustained pushes; a tilting
@@ -36,10 +51,12 @@ Examples:
   python evaluate.py
   python evaluate.py --suite envelope --controllers open_loop,cog_jacobian --workers 2
   python evaluate.py --suite stand-levels --episodes 20 --resume
-  python evaluate.py --add-controllers \
+  python evaluate.py --add-controllers \\
       cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,cog_jacobian_zmp,cog_jacobian_filtered,bundled
   python evaluate.py --suite walk-model-error,walk-model-error-oracle --episodes 200 --reference open_loop
   python evaluate.py --controllers cog_jacobian,ppo:stand_residual_ppo
+  python evaluate.py --suite walk-soft-servo --suite-seeds reporting \\
+      --controllers open_loop,cog_jacobian,cog_jacobian_robust --reference open_loop --out results/reporting
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
       --agent-env-kwargs '{"pattern": "stand"}'
 """
@@ -61,15 +78,15 @@ from ..env import ACTION_MODES
 from ..errors import BalanceEnvError, BalanceEnvValueError
 from ..fileio import atomic_write
 from ..plots import plot_envelope, plot_fall_rates
-from .report import comparison_table, report
+from .report import comparison_table, pooled_comparison_table, pooled_report, report
 from .runner import agent_fingerprint, bundled_controllers, check_controller, envelope_search, is_agent, run_episode
-from .stats import DEFAULT_REFERENCE, summarize
-from .store import ResultsFolder, make_manifest
-from .suites import DISCRIMINATING_SUITES, SUITES, Scenario, make_suite, scenario_hash
+from .stats import DEFAULT_REFERENCE, summarize, summarize_draws
+from .store import ResultsFolder, make_manifest, read_records
+from .suites import DISCRIMINATING_SUITES, DRAW_SPLITS, SUITES, Scenario, make_suite, scenario_hash
 
 __all__ = [
     "DEFAULT_SUITES", "DEFAULT_ANALYTIC", "AGENT_SUITES", "DEFAULT_AGENTS", "DEFAULT_EPISODES", "default_episodes",
-    "default_controllers", "main", "build_parser", "run_suites",
+    "default_controllers", "main", "build_parser", "run_suites", "run_draws", "parse_suite_seeds", "draw_folder",
 ]
 
 DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
@@ -220,6 +237,17 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
     return summary
 
 
+def _open_folder(path: Path, suite: str, seed: int, episodes: int, controllers: list[str], agent_options: dict,
+                 resume: bool) -> ResultsFolder:
+    """The results folder of one suite and scenario seed, checked (nothing written yet)."""
+    scenarios = make_suite(suite, episodes, seed)
+    agents = {c: agent_fingerprint(c) for c in controllers if is_agent(c)}
+    manifest = make_manifest(suite, seed, episodes, scenarios, scenario_hash(scenarios), agent_options, agents)
+    folder = ResultsFolder(path, manifest, scenarios)
+    folder.open(resume)
+    return folder
+
+
 def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int | dict[str, int], seed: int,
                out: Path,
                workers: int = 1, resume: bool = False, backend: str = "process", plots: bool = False,
@@ -233,14 +261,8 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
     agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
     suites = list(suites)
     n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
-    folders = []
-    for s in suites:
-        scenarios = make_suite(s, n_of[s], seed)
-        agents = {c: agent_fingerprint(c) for c in controllers[s] if is_agent(c)}
-        manifest = make_manifest(s, seed, n_of[s], scenarios, scenario_hash(scenarios), agent_options, agents)
-        folder = ResultsFolder(Path(out) / s, manifest, scenarios)
-        folder.open(resume)
-        folders.append((s, folder))
+    folders = [(s, _open_folder(Path(out) / s, s, seed, n_of[s], controllers[s], agent_options, resume))
+               for s in suites]
     summaries = {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress,
                              agent_options, reference)
                  for s, folder in folders}
@@ -249,6 +271,104 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
         atomic_write(Path(out) / "comparison.md", text)
         print(f"\n### comparison of {', '.join(summaries)}\n\n{text}", flush=True)
     return summaries
+
+
+def parse_suite_seeds(text: str) -> list[int]:
+    """``--suite-seeds``: ``"100,101,102"`` -> ``[100, 101, 102]``; the words ``development``
+    and ``reporting`` stand for :data:`~balance_env.benchmark.suites.DEVELOPMENT_DRAWS` and
+    :data:`~balance_env.benchmark.suites.REPORTING_DRAWS` (also as items of a list).
+    Non-negative integers, each once, at least one; anything else is a
+    :class:`BalanceEnvValueError` naming the bad item."""
+    if not isinstance(text, str) or not text.strip():
+        raise BalanceEnvValueError(f"--suite-seeds is empty; give comma-separated non-negative integers (e.g. "
+                                   f"100,101,102) or one of {', '.join(DRAW_SPLITS)}")
+    out: list[int] = []
+    for part in text.split(","):
+        item = part.strip()
+        if not item:
+            raise BalanceEnvValueError(f"--suite-seeds {text!r} has an empty item")
+        if item.lower() in DRAW_SPLITS:
+            values = list(DRAW_SPLITS[item.lower()])
+        elif item.isascii() and item.isdigit():
+            values = [int(item)]
+        elif item.startswith("-") and item[1:].isascii() and item[1:].isdigit():
+            raise BalanceEnvValueError(f"--suite-seeds {text!r}: {item} is negative; suite seeds are integers >= 0")
+        else:
+            raise BalanceEnvValueError(f"--suite-seeds {text!r}: {item!r} is not a non-negative integer (nor one of "
+                                       f"{', '.join(DRAW_SPLITS)}); expected e.g. 100,101,102")
+        for v in values:
+            if v in out:
+                raise BalanceEnvValueError(f"--suite-seeds {text!r}: suite seed {v} is given twice: its draw would be "
+                                           "run and pooled twice")
+            out.append(v)
+    return out
+
+
+def draw_folder(out: Path | str, suite: str, seed: int) -> Path:
+    """The results folder of one draw: ``out/<suite>/seed-<seed>/``."""
+    return Path(out) / suite / f"seed-{int(seed)}"
+
+
+def _pool(folders: dict[int, ResultsFolder], suite: str, controllers: list[str], episodes: int,
+          reference: str | None) -> dict:
+    """The suite's draws pooled from what their episode files hold."""
+    records, hashes, counts = {}, {}, {}
+    for s, folder in folders.items():
+        h = folder.manifest["scenario_hash"]
+        recs, _ = read_records(folder.episodes_path, folder.scenarios, h)
+        records[s] = [r for r in recs if r["controller"] in controllers]
+        hashes[s], counts[s] = h, len(folder.scenarios)
+    pooled = summarize_draws(records, hashes, counts, reference, controllers=controllers)
+    return {"suite": suite, "episodes": episodes, **pooled}
+
+
+def run_draws(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int | dict[str, int],
+              draws: Iterable[int], out: Path, workers: int = 1, resume: bool = False, backend: str = "process",
+              plots: bool = False, progress: bool = False, agent_options: dict | None = None,
+              reference: str | None = DEFAULT_REFERENCE) -> dict[str, dict]:
+    """Run every suite on every scenario draw (suite seed) in ``draws`` and pool them.
+
+    Each draw is a complete results folder, ``out/<suite>/seed-<S>/`` (:func:`draw_folder`:
+    manifest, episodes, summary, resumable as a single-seed run's ``out/<suite>/``); every
+    folder is checked before anything is written.  Then per suite ``out/<suite>/pooled.json``
+    (:func:`~balance_env.benchmark.stats.summarize_draws`) and ``pooled.md``, and, for more
+    than one suite, ``out/pooled.md`` (suites × controllers).  Returns, per suite,
+    ``{"draws": {S: summary}, "pooled": pooled}``."""
+    agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
+    suites, draws = list(suites), list(draws)
+    if not draws or len(set(draws)) != len(draws) or not all(
+            isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in draws):
+        raise BalanceEnvValueError(f"the suite seeds must be distinct non-negative integers, at least one; got {draws}")
+    if "envelope" in suites:
+        raise BalanceEnvValueError("the envelope suite's scenarios do not depend on the seed: it has no draws to "
+                                   "pool; run it without --suite-seeds")
+    n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
+    folders: dict[str, dict[int, ResultsFolder]] = {}
+    for su in suites:
+        base = Path(out) / su
+        for name in ("manifest.json", "episodes.jsonl"):
+            if (base / name).exists():
+                raise BalanceEnvValueError(f"{base} holds a single-seed run ({name}); the draws of --suite-seeds "
+                                           "would be mixed with it: use another --out")
+        folders[su] = {s: _open_folder(draw_folder(out, su, s), su, s, n_of[su], controllers[su], agent_options,
+                                       resume) for s in draws}
+    results: dict[str, dict] = {}
+    for su in suites:
+        summaries = {s: _run_one(folder, su, controllers[su], s, n_of[su], workers, backend, plots, progress,
+                                 agent_options, reference)
+                     for s, folder in folders[su].items()}
+        pooled = _pool(folders[su], su, controllers[su], n_of[su], reference)
+        base = Path(out) / su
+        text = pooled_report(pooled, su, base)
+        atomic_write(base / "pooled.json", json.dumps(pooled, indent=1))
+        atomic_write(base / "pooled.md", text)
+        print(f"\n{text}", flush=True)
+        results[su] = {"draws": summaries, "pooled": pooled}
+    if len(results) > 1:
+        text = pooled_comparison_table({su: r["pooled"] for su, r in results.items()})
+        atomic_write(Path(out) / "pooled.md", text)
+        print(f"\n### pooled comparison of {', '.join(results)}\n\n{text}", flush=True)
+    return results
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -273,7 +393,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--reference", default=DEFAULT_REFERENCE, metavar="NAME",
                     help=f"the controller the others are compared with, paired on the same scenarios (fall-rate "
                          f"difference, bootstrap interval, McNemar p) (default {DEFAULT_REFERENCE})")
-    ap.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
+    ap.add_argument("--seed", type=int, default=None, help="scenario seed (default 0)")
+    ap.add_argument("--suite-seeds", default=None, metavar="LIST",
+                    help="run every suite on several scenario draws and pool them: comma-separated suite seeds "
+                         "(e.g. 100,101,102), or 'development' (" + ",".join(map(str, DRAW_SPLITS["development"]))
+                         + ") or 'reporting' (" + ",".join(map(str, DRAW_SPLITS["reporting"])) + "); each draw's "
+                         "results in --out/<suite>/seed-<S>/, the pooled ones in --out/<suite>/pooled.json/.md "
+                         "(excludes --seed)")
     ap.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="parallel worker processes (default: 2, or 1 on a single core); results do not depend on it")
@@ -331,6 +457,23 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
     return suites, per_suite, agent_options
 
 
+def _draws(args) -> list[int] | None:
+    """The suite seeds of ``--suite-seeds`` (None: a single-seed run of ``--seed``)."""
+    if args.seed is not None and args.seed < 0:
+        raise BalanceEnvValueError(f"--seed must be >= 0, got {args.seed}")
+    if args.suite_seeds is None:
+        return None
+    if args.seed is not None:
+        raise BalanceEnvValueError(f"--seed {args.seed} and --suite-seeds {args.suite_seeds} exclude each other: "
+                                   "--seed runs one draw into --out/<suite>/, --suite-seeds several into "
+                                   "--out/<suite>/seed-<S>/")
+    draws = parse_suite_seeds(args.suite_seeds)
+    if "envelope" in _split(args.suite, "suite"):
+        raise BalanceEnvValueError("the envelope suite's scenarios do not depend on the seed: it has no draws to "
+                                   "pool; run it without --suite-seeds")
+    return draws
+
+
 def main(argv=None) -> int:
     """The command line; returns the exit status (2: bad input, 130: interrupted)."""
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:  # started in the background: Ctrl-C/kill -INT must work
@@ -338,10 +481,15 @@ def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
+        draws = _draws(args)
         suites, per_suite, agent_options = _prepare(args)
         episodes = args.episodes if args.episodes is not None else {s: default_episodes(s) for s in suites}
-        run_suites(suites, per_suite, episodes, args.seed, args.out, args.workers, args.resume,
-                   args.backend, not args.no_plots, not args.quiet, agent_options, args.reference)
+        if draws is None:
+            run_suites(suites, per_suite, episodes, 0 if args.seed is None else args.seed, args.out, args.workers,
+                       args.resume, args.backend, not args.no_plots, not args.quiet, agent_options, args.reference)
+        else:
+            run_draws(suites, per_suite, episodes, draws, args.out, args.workers, args.resume, args.backend,
+                      not args.no_plots, not args.quiet, agent_options, args.reference)
     except BalanceEnvError as exc:
         print(f"{ap.prog}: error: {exc}", file=sys.stderr)
         return 2

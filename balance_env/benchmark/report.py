@@ -3,7 +3,9 @@
 :func:`markdown_table` is the table alone (``summary.md`` and the README hold it);
 :func:`legend` says how to read it; :func:`comparison_table` is the suites ×
 controllers table of a whole run (the README's standard comparison).  Agents are shown by name (``ppo:NAME``, the run
-folder's name), not by path: :func:`display_name`.
+folder's name), not by path: :func:`display_name`.  Over scenario draws (``evaluate.py
+--suite-seeds``): :func:`pooled_report` (a suite's ``pooled.md``) and
+:func:`pooled_comparison_table` (suites × controllers, ``pooled.md`` of the run).
 """
 
 from __future__ import annotations
@@ -13,9 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import CONTROLLERS
-from .suites import DISCRIMINATING_SUITES, level_unit
+from .suites import DISCRIMINATING_SUITES, DRAW_SPLITS, level_unit
 
-__all__ = ["display_name", "markdown_table", "legend", "report", "comparison_table"]
+__all__ = ["display_name", "markdown_table", "legend", "report", "comparison_table", "draws_label",
+           "pooled_markdown", "pooled_report", "pooled_comparison_table"]
 
 
 def display_name(controller: str) -> str:
@@ -192,4 +195,132 @@ def comparison_table(summaries: dict[str, dict]) -> str:
     ref = ", ".join(refs) if refs else "none"
     return (f"Fall rate (n = scenarios) of every controller on every suite; Δ: the paired fall-rate difference "
             f"with the reference ({ref}) on the same scenarios, bootstrap 95 % interval; p: McNemar's exact test "
+            f"(bold: p < 0.01).\n\n" + "\n".join(lines) + "\n")
+
+
+def draws_label(draws) -> str:
+    """``"100, 101, 102 (reporting)"``: the suite seeds, and the split's name where they are one."""
+    draws = [int(d) for d in draws]
+    name = next((k for k, v in DRAW_SPLITS.items() if list(v) == draws), None)
+    return ", ".join(map(str, draws)) + (f" ({name})" if name else "")
+
+
+def _pooled_rate(row: dict) -> str:
+    if not row["episodes"]:
+        return "– (n=0)"
+    return _rate(row)
+
+
+def _incomplete_note(pooled: dict) -> str:
+    if pooled.get("complete", True):
+        return ""
+    parts = [f"seed {s}: " + ", ".join(f"{display_name(c)} lacks {k} of its {pooled['scenarios'][s]} scenarios"
+                                       for c, k in miss.items())
+             for s, miss in pooled["incomplete"].items()]
+    kept = ", ".join(map(str, pooled["pooled_draws"])) or "none"
+    return (f"**Incomplete draws, left out of the pooled figures**: {'; '.join(parts)}. Pooled over the draws: "
+            f"{kept}; rerun with --resume to complete them.")
+
+
+def pooled_markdown(pooled: dict) -> str:
+    """:func:`~balance_env.benchmark.stats.summarize_draws` as a Markdown table: per
+    controller the fall rate of every draw, the pooled fall rate [Wilson 95 %], the
+    pooled paired Δ with the reference [hierarchical bootstrap 95 %] and its upper end
+    (the criterion "upper end ≤ +0.05" reads it), the stratified McNemar p (Σb:Σc), and
+    every draw's Δ and McNemar p."""
+    ctrls = pooled["controllers"]
+    names = _names(ctrls)
+    ref = pooled.get("reference")
+    draws = pooled["draws"]
+    head = ["controller", *[f"seed {s}" for s in draws], "pooled fall rate [Wilson 95 %] (n)"]
+    if ref is not None:
+        head += [f"pooled Δ vs {display_name(ref)} [hierarchical bootstrap 95 %]", "upper 95 %",
+                 "stratified McNemar p (Σb:Σc)", "Δ per draw (McNemar p)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for c, e in ctrls.items():
+        cells = [names[c]]
+        for row in e["draws"]:
+            cell = "–" if not row["episodes"] else f"{row['fall_rate']:.2f} ({row['falls']}/{row['episodes']})"
+            cells.append(cell if row["complete"] else f"{cell} incomplete")
+        cells.append(_pooled_rate(e["pooled"]))
+        if ref is not None:
+            paired = e.get("paired")
+            if paired is None:
+                cells += ["(reference)" if c == ref else "–", "–", "–", "–"]
+            else:
+                q = paired["pooled"]
+                cells += [_delta(q), f"{q['ci95'][1]:+.3f}", f"{_p(q['p'])} ({q['b']}:{q['c']})",
+                          "; ".join(f"{r['draw']}: {r['delta']:+.2f} ({_p(r['p'])})" for r in paired["draws"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    for base, g in (pooled.get("seed_groups") or {}).items():
+        q = g["pooled"]
+        rate = float(np.mean([ctrls[m]["pooled"]["fall_rate"] for m in g["members"]]))
+        cells = [f"{display_name(base)} ({q['seeds']} seeds, mean)", *["–"] * len(draws),
+                 f"{rate:.2f} (n={q['n']} × {q['seeds']})", _delta(q), f"{q['ci95'][1]:+.3f}",
+                 f"{_p(q['p'])} (bootstrap over draws, scenarios and seeds)",
+                 "; ".join(f"{r['draw']}: {r['delta']:+.2f}" for r in g["draws"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def pooled_report(pooled: dict, suite: str, folder: Path | str | None = None) -> str:
+    """The heading, legend and table of a suite pooled over its draws (``pooled.md``)."""
+    text = (f"Cells: per draw (suite seed) the fall rate (falls/episodes); pooled: over every scenario of the pooled "
+            f"draws, with its 95 % Wilson interval. Δ: the paired fall-rate difference with the reference on the "
+            f"same scenarios, (Σb − Σc)/Σn, with a hierarchical percentile bootstrap 95 % interval (the draws "
+            f"resampled, then the scenarios within each draw and push level; "
+            f"{pooled.get('bootstrap', {}).get('resamples', 0):,} resamples); p: the exact stratified McNemar "
+            f"test (strata: draws and levels), the binomial test of Σb in Σ(b + c) (b: only this controller "
+            f"falls, c: only the reference). See docs/draws.md.")
+    if folder is not None:
+        text += (f" Files: {folder}/pooled.json, {folder}/pooled.md, and one results folder per draw, "
+                 f"{folder}/seed-<S>/.")
+    note = _incomplete_note(pooled)
+    return (f"### {suite}, pooled over the draws {draws_label(pooled['draws'])}\n\n{text}\n\n"
+            + (f"{note}\n\n" if note else "") + f"{pooled_markdown(pooled)}\n")
+
+
+def pooled_comparison_table(pooled_by_suite: dict[str, dict]) -> str:
+    """Suites × controllers over scenario draws: per cell the pooled fall rate and, for
+    every controller but the reference, the pooled paired Δ [hierarchical bootstrap
+    95 %] and the stratified McNemar p (**bold**: p < 0.01); an incomplete suite is
+    marked."""
+    ctrls = _ordered(dict.fromkeys(c for v in pooled_by_suite.values() for c in v["controllers"]))
+    names = _names(ctrls)
+    groups = list(dict.fromkeys(b for v in pooled_by_suite.values() for b in (v.get("seed_groups") or {})))
+    refs = sorted({v.get("reference") for v in pooled_by_suite.values() if v.get("reference")})
+    draws = sorted({draws_label(v["draws"]) for v in pooled_by_suite.values()})
+    head = ["suite", "sensing", *[names[c] for c in ctrls], *[f"{display_name(b)} (seeds)" for b in groups]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for suite, v in pooled_by_suite.items():
+        cells = [suite if v.get("complete", True) else f"{suite} (incomplete draws left out)",
+                 _sensing({"suite": suite})]
+        for c in ctrls:
+            e = v["controllers"].get(c)
+            if e is None or not e["pooled"]["episodes"]:
+                cells.append("–")
+                continue
+            pooled = e["pooled"]
+            cell = f"{pooled['fall_rate']:.2f} (n={pooled['episodes']})"
+            q = (e.get("paired") or {}).get("pooled")
+            if q is not None:
+                text = f"Δ {_delta(q)}, p {_p(q['p'])}"
+                cell += f"; **{text}**" if q["p"] < 0.01 else f"; {text}"
+            elif c == v.get("reference"):
+                cell += " (ref.)"
+            cells.append(cell)
+        for b in groups:
+            g = (v.get("seed_groups") or {}).get(b)
+            if g is None:
+                cells.append("–")
+                continue
+            q = g["pooled"]
+            rate = float(np.mean([v["controllers"][m]["pooled"]["fall_rate"] for m in g["members"]]))
+            text = f"Δ {_delta(q)}, p {_p(q['p'])}"
+            cells.append(f"{rate:.2f} ({q['seeds']} seeds × n={q['n']}); " + (f"**{text}**" if q["p"] < 0.01 else text))
+        lines.append("| " + " | ".join(cells) + " |")
+    ref = ", ".join(refs) if refs else "none"
+    return (f"Pooled over the scenario draws {'; '.join(draws)}: fall rate (n = scenarios of all draws) of every "
+            f"controller on every suite; Δ: the paired fall-rate difference with the reference ({ref}), "
+            f"hierarchical bootstrap 95 % interval (draws, then scenarios); p: the exact stratified McNemar test "
             f"(bold: p < 0.01).\n\n" + "\n".join(lines) + "\n")

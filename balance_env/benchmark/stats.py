@@ -17,12 +17,25 @@ is reproducible bit for bit) and the exact McNemar test: of the discordant scena
 (one falls, the other does not), ``b`` where only the controller falls and ``c`` where
 only the reference falls; p = the two-sided binomial test of b in b + c at 1/2
 (``scipy.stats.binomtest``; p = 1 with no discordant scenario).
+
+Across **scenario draws** (one scenario list per suite seed, ``evaluate.py
+--suite-seeds``; ``docs/draws.md``), :func:`pooled_paired` pools the paired comparison
+over the draws: Δ = (Σb − Σc) / Σn over every scenario of every draw, the exact
+stratified McNemar test (strata: the draws and the levels within a draw; conditional
+on each stratum's discordant count b_k + c_k, every b_k ~ Bin(b_k + c_k, 1/2)
+independently under H0, so Σb ~ Bin(Σ(b + c), 1/2): the binomial test of Σb in
+Σ(b + c)), and a hierarchical percentile bootstrap interval (draws resampled, then the
+scenarios within each picked draw and level, and the agent seeds of a configuration
+trained with several); :func:`summarize_draws` does it for every controller of a
+suite's draws from their episode records, leaving out and flagging a draw whose records
+are not complete.
 """
 
 from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -32,7 +45,7 @@ from ..errors import BalanceEnvValueError
 
 __all__ = [
     "DEFAULT_REFERENCE", "BOOTSTRAP_RESAMPLES", "wilson_interval", "critical_level", "mcnemar_p",
-    "paired_difference", "seed_aggregate", "seed_groups", "summarize",
+    "paired_difference", "seed_aggregate", "seed_groups", "summarize", "pooled_paired", "summarize_draws",
 ]
 
 #: The controller every other one is compared with, unless told otherwise.
@@ -287,4 +300,233 @@ def summarize(records: list[dict], scenario_list_hash: str, reference: str | Non
             out["seed_groups"] = {base: {"members": names, **_seed_group_entry([by_ctrl[c] for c in names], ref,
                                                                                 resamples, seed)}
                                   for base, names in groups.items()}
+    return out
+
+
+def _check_bootstrap(resamples: Any, confidence: Any) -> None:
+    if not (isinstance(resamples, int) and not isinstance(resamples, bool) and resamples >= 1):
+        raise BalanceEnvValueError(f"resamples must be a positive integer, got {resamples!r}")
+    if not (isinstance(confidence, (int, float)) and 0.0 < confidence < 1.0):
+        raise BalanceEnvValueError(f"confidence must be in (0, 1), got {confidence!r}")
+
+
+def _draw_arrays(falls_by_draw: Any, reference_by_draw: Any, strata_by_draw: Any):
+    """Per draw: the falls ((n,) or (seeds, n)), the reference's (n,) and the strata's index groups."""
+    def as_list(v: Any, what: str) -> list:
+        if isinstance(v, (str, bytes, Mapping)) or not hasattr(v, "__len__"):
+            raise BalanceEnvValueError(f"{what} must be a sequence with one entry per draw, got {type(v).__name__}")
+        return list(v)
+
+    xs_in, ys_in = as_list(falls_by_draw, "falls_by_draw"), as_list(reference_by_draw, "reference_by_draw")
+    if not xs_in or len(xs_in) != len(ys_in):
+        raise BalanceEnvValueError(f"falls_by_draw and reference_by_draw must give the same number of draws, at "
+                                   f"least one; got {len(xs_in)} and {len(ys_in)}")
+    strata = [None] * len(xs_in) if strata_by_draw is None else as_list(strata_by_draw, "strata_by_draw")
+    if len(strata) != len(xs_in):
+        raise BalanceEnvValueError(f"strata_by_draw must give one label list per draw ({len(xs_in)}), got "
+                                   f"{len(strata)}")
+    xs, ys, groups = [], [], []
+    for k, (xk, yk, sk) in enumerate(zip(xs_in, ys_in, strata)):
+        try:
+            x, y = np.asarray(xk, dtype=bool), np.asarray(yk, dtype=bool)
+        except (TypeError, ValueError) as exc:
+            raise BalanceEnvValueError(f"draw {k}: the falls are not a rectangular array of booleans ({exc})") from exc
+        if y.ndim != 1 or y.size == 0 or x.ndim not in (1, 2) or x.shape[-1] != y.size or x.size == 0:
+            raise BalanceEnvValueError(f"draw {k}: falls must be (scenarios,) or (seeds, scenarios) and the "
+                                       f"reference's (scenarios,), with at least one scenario; got shapes {x.shape} "
+                                       f"and {y.shape}")
+        if xs and x.shape[:-1] != xs[0].shape[:-1]:
+            raise BalanceEnvValueError(f"draw {k}: falls of shape {x.shape}, draw 0 {xs[0].shape}: every draw must "
+                                       "give one row per scenario, or the same number of seed rows")
+        try:
+            g = _strata_groups(sk, y.size)
+        except BalanceEnvValueError as exc:
+            raise BalanceEnvValueError(f"draw {k}: {exc}") from None
+        xs.append(x)
+        ys.append(y)
+        groups.append(g)
+    return xs, ys, groups
+
+
+def pooled_paired(falls_by_draw: Any, reference_by_draw: Any, strata_by_draw: Any = None, *,
+                  resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0, confidence: float = 0.95) -> dict:
+    """The paired comparison of a controller with the reference pooled over scenario draws.
+
+    ``falls_by_draw`` and ``reference_by_draw``: per draw, one boolean per scenario of
+    that draw (scenarios in the same order in both; draws may differ in size);
+    ``strata_by_draw`` (optional): per draw, one label per scenario (the push level).
+
+    Returns ``n_draws`` (their number), ``n`` (Σn), ``delta`` ((Σb − Σc) / Σn: the fall-rate
+    difference over every scenario of every draw), ``b``, ``c`` (summed over the draws),
+    ``p`` (the exact stratified McNemar test, strata = draws × levels: conditional on
+    the discordant count b_k + c_k of every stratum, under H0 each b_k ~ Bin(b_k + c_k,
+    1/2) independently, so Σb ~ Bin(Σ(b + c), 1/2) and the test is
+    :func:`mcnemar_p` of Σb and Σc), ``ci95`` (a hierarchical percentile bootstrap of
+    ``delta``: per replicate the draws resampled with replacement, then the scenarios of
+    each picked draw with replacement within its strata; ``resamples`` replicates from
+    ``numpy.random.default_rng(seed)``, reproducible bit for bit) and ``per_draw``
+    (:func:`paired_difference` of every draw, bootstrap seed ``seed``: each equals the
+    draw's own summary).
+
+    A configuration trained with several agent seeds: each draw's falls are a
+    (seeds, scenarios) array, one row per seed (the same seeds in every draw).  Then
+    ``delta`` is the mean over seeds of each seed's pooled Δ, ``per_seed`` each seed's
+    pooled ``delta``, ``b``, ``c`` and stratified McNemar ``p``, ``per_draw``
+    :func:`seed_aggregate` of every draw, ``ci95`` has the seeds as a third level (resampled
+    once per replicate and shared by every draw, since every seed ran every draw, as the
+    scenarios are shared by the seeds in :func:`seed_aggregate`), and ``p`` is the two-sided
+    bootstrap p of ``delta = 0`` as in :func:`seed_aggregate`."""
+    _check_bootstrap(resamples, confidence)
+    xs, ys, groups = _draw_arrays(falls_by_draw, reference_by_draw, strata_by_draw)
+    strata = [None] * len(xs) if strata_by_draw is None else list(strata_by_draw)
+    n_draws, seeded = len(xs), xs[0].ndim == 2
+    sizes = np.array([y.size for y in ys], dtype=np.int64)
+    n = int(sizes.sum())
+    d = [x.astype(np.int64) - (y.astype(np.int64)[None, :] if seeded else y.astype(np.int64)) for x, y in zip(xs, ys)]
+    out: dict[str, Any] = {"n_draws": n_draws, "n": n}
+    if seeded:
+        n_seeds = xs[0].shape[0]
+        per_seed = []
+        for s in range(n_seeds):
+            b = sum(int(np.sum(x[s] & ~y)) for x, y in zip(xs, ys))
+            c = sum(int(np.sum(~x[s] & y)) for x, y in zip(xs, ys))
+            per_seed.append({"delta": (b - c) / n, "b": b, "c": c, "p": mcnemar_p(b, c)})
+        out.update(seeds=int(n_seeds), delta=float(np.mean([e["delta"] for e in per_seed])), per_seed=per_seed)
+        out["per_draw"] = [seed_aggregate(x, y, sk, resamples=resamples, seed=seed, confidence=confidence)
+                           for x, y, sk in zip(xs, ys, strata)]
+    else:
+        per = [paired_difference(x, y, sk, resamples=resamples, seed=seed, confidence=confidence)
+               for x, y, sk in zip(xs, ys, strata)]
+        b, c = sum(e["b"] for e in per), sum(e["c"] for e in per)
+        out.update(delta=(b - c) / n, b=b, c=c, p=mcnemar_p(b, c))
+        out["per_draw"] = per
+    rng = np.random.default_rng(int(seed))
+    reps = np.empty(resamples)
+    for start in range(0, resamples, _CHUNK):
+        m = min(_CHUNK, resamples - start)
+        pick = rng.integers(0, n_draws, size=(m, n_draws))  # the draws of each replicate
+        pick_seeds = rng.integers(0, xs[0].shape[0], size=(m, xs[0].shape[0])) if seeded else None
+        total = np.zeros(m)
+        for k in range(n_draws):
+            rows = np.nonzero(pick == k)[0]  # the replicate of every slot where draw k was picked
+            if rows.size == 0:
+                continue
+            cols = np.concatenate([g[rng.integers(0, g.size, size=(rows.size, g.size))] for g in groups[k]], axis=1)
+            if seeded:  # the mean over the replicate's seeds of the sum over the slot's scenarios
+                sums = d[k][pick_seeds[rows][:, :, None], cols[:, None, :]].sum(axis=2).mean(axis=1)
+            else:
+                sums = d[k][cols].sum(axis=1)
+            total += np.bincount(rows, weights=sums, minlength=m)
+        reps[start:start + m] = total / sizes[pick].sum(axis=1)
+    alpha = (1.0 - confidence) / 2
+    lo, hi = np.quantile(reps, [alpha, 1.0 - alpha])
+    out["ci95"] = [float(lo), float(hi)]
+    if seeded:
+        tail = min(float(np.mean(reps <= 0.0)), float(np.mean(reps >= 0.0)))
+        out["p"] = float(min(1.0, max(2.0 * tail, 1.0 / resamples)))
+    return out
+
+
+def _level(r: dict) -> float:
+    return r["level"] if r["level"] is not None else -1.0
+
+
+def _rate_entry(recs: Sequence[dict]) -> dict:
+    n, k = len(recs), sum(bool(r["fallen"]) for r in recs)
+    lo, hi = wilson_interval(k, n)
+    return {"episodes": n, "falls": k, "fall_rate": k / n if n else None, "ci95": [lo, hi]}
+
+
+def _draw_pairing(entry: dict, draws: Sequence[int]) -> dict:
+    """:func:`pooled_paired`'s answer as ``{"draws": [per draw, with its suite seed], "pooled": ...}``."""
+    pooled = {k: v for k, v in entry.items() if k != "per_draw"}
+    return {"draws": [{"draw": s, **e} for s, e in zip(draws, entry["per_draw"])], "pooled": pooled}
+
+
+def summarize_draws(records_by_draw: Mapping[int, Sequence[dict]], scenario_hashes: Mapping[int, str],
+                    scenario_counts: Mapping[int, int], reference: str | None = DEFAULT_REFERENCE, *,
+                    controllers: Sequence[str] | None = None, resamples: int = BOOTSTRAP_RESAMPLES,
+                    seed: int = 0) -> dict:
+    """Every controller's results on a suite's scenario draws, per draw and pooled.
+
+    ``records_by_draw``: suite seed -> the episode records of that draw (the lines of its
+    ``episodes.jsonl``), ``scenario_hashes`` / ``scenario_counts``: suite seed -> the
+    draw's scenario-list hash and its number of scenarios; ``controllers``: those to pool
+    (default: every one in the records, in order of appearance).
+
+    A draw is **complete** when every controller has a record of every one of its
+    scenarios; the pooled figures are over the complete draws only (``pooled_draws``),
+    and every incomplete one is listed in ``incomplete`` (suite seed -> controller ->
+    scenarios missing), never silently pooled.  Per controller: ``draws`` (per draw its
+    episodes, falls, fall rate and Wilson interval, and ``complete``), ``pooled``
+    (falls, episodes, fall rate and Wilson interval over the pooled draws) and, when
+    ``reference`` is among the controllers, ``paired``: :func:`pooled_paired` against it
+    (``{"draws": [...], "pooled": {n_draws, n, delta, b, c, p, ci95}}``, strata the push
+    levels).  Configurations with several agent seeds (:func:`seed_groups`) get
+    ``seed_groups`` entries with the seeds as the bootstrap's third level."""
+    _check_bootstrap(resamples, 0.95)
+    draws = list(records_by_draw)
+    if not draws:
+        raise BalanceEnvValueError("summarize_draws needs at least one draw")
+    for what, m in (("scenario_hashes", scenario_hashes), ("scenario_counts", scenario_counts)):
+        if set(m) != set(draws):
+            raise BalanceEnvValueError(f"{what} must name the same draws as records_by_draw ({draws}), got "
+                                       f"{sorted(m)}")
+    by: dict[int, dict[str, dict[int, dict]]] = {}
+    seen: dict[str, None] = {}
+    for s in draws:
+        h, per = scenario_hashes[s], {}
+        for r in records_by_draw[s]:
+            if r["scenario_hash"] != h:
+                raise BalanceEnvValueError(f"draw {s}: a record of another scenario list "
+                                           f"({str(r['scenario_hash'])[:12]} vs {h[:12]}); refusing to pool it")
+            if not 0 <= r["index"] < int(scenario_counts[s]):
+                raise BalanceEnvValueError(f"draw {s}: scenario index {r['index']} is not in the draw's list (0 to "
+                                           f"{int(scenario_counts[s]) - 1})")
+            if "critical_impulse" in r:
+                raise BalanceEnvValueError(f"draw {s}: envelope records have no fall rate to pool")
+            idx = per.setdefault(r["controller"], {})
+            if r["index"] in idx:
+                raise BalanceEnvValueError(f"draw {s}: controller {r['controller']!r}, index {r['index']} appears "
+                                           "twice: an episode would be counted twice")
+            idx[r["index"]] = r
+            seen.setdefault(r["controller"], None)
+        by[s] = per
+    ctrls = list(seen) if controllers is None else list(controllers)
+    incomplete: dict[str, dict[str, int]] = {}
+    for s in draws:
+        missing = {c: int(scenario_counts[s]) - len(by[s].get(c, {})) for c in ctrls}
+        missing = {c: k for c, k in missing.items() if k}
+        if missing:
+            incomplete[str(s)] = missing
+    pooled_draws = [s for s in draws if str(s) not in incomplete]
+    out: dict[str, Any] = {"draws": draws, "pooled_draws": pooled_draws, "complete": not incomplete,
+                           "incomplete": incomplete,
+                           "scenario_hashes": {str(s): scenario_hashes[s] for s in draws},
+                           "scenarios": {str(s): int(scenario_counts[s]) for s in draws}, "controllers": {}}
+    for c in ctrls:
+        rows = [{"draw": s, **_rate_entry(list(by[s].get(c, {}).values())), "complete": str(s) not in incomplete}
+                for s in draws]
+        pooled = [r for s in pooled_draws for r in by[s][c].values()]
+        out["controllers"][c] = {"draws": rows, "pooled": _rate_entry(pooled)}
+    if reference is None or reference not in ctrls or not pooled_draws:
+        return out
+    out["reference"] = reference
+    out["bootstrap"] = {"resamples": resamples, "seed": seed, "confidence": 0.95,
+                        "levels": ["draws", "scenarios (within push levels)", "agent seeds (seed groups)"]}
+    order = {s: sorted(by[s][reference]) for s in pooled_draws}
+    ref_falls = [[by[s][reference][i]["fallen"] for i in order[s]] for s in pooled_draws]
+    strata = [[_level(by[s][reference][i]) for i in order[s]] for s in pooled_draws]
+    for c in ctrls:
+        if c != reference:
+            falls = [[by[s][c][i]["fallen"] for i in order[s]] for s in pooled_draws]
+            out["controllers"][c]["paired"] = _draw_pairing(
+                pooled_paired(falls, ref_falls, strata, resamples=resamples, seed=seed), pooled_draws)
+    groups = {b: m for b, m in seed_groups(ctrls).items() if reference not in m}
+    if groups:
+        out["seed_groups"] = {}
+        for base, names in groups.items():
+            falls = [[[by[s][c][i]["fallen"] for i in order[s]] for c in names] for s in pooled_draws]
+            out["seed_groups"][base] = {"members": names, **_draw_pairing(
+                pooled_paired(falls, ref_falls, strata, resamples=resamples, seed=seed), pooled_draws)}
     return out

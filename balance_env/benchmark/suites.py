@@ -57,6 +57,13 @@ the paper's simulation did), to show what the oracle is worth.
 * ``stand-slope``: standing 8 s on a floor that tilts from flat from t = 0 at
   U[2, 4] °/s towards a uniform direction, up to the level :data:`SLOPE_LEVELS` (°,
   reached by 6 s at the latest), then stays; no pushes.
+
+Scenario draws (issue 23): a suite's seed (the *suite seed*) draws one scenario list, a
+**draw**; ``evaluate.py --suite-seeds`` runs a suite on several draws and pools them
+(``docs/draws.md``).  The draws are split once and for all: :data:`DEVELOPMENT_DRAWS`
+for tuning and diagnosis (suite seed 0, what ``make evaluate`` runs, is one of them), and
+:data:`REPORTING_DRAWS`, run once per claim, at the end, for the README's headline
+comparisons, so that no reported number comes from a draw a controller was tuned on.
 """
 
 from __future__ import annotations
@@ -78,7 +85,7 @@ from ..world import REALISTIC_WORLD, WorldConfig
 __all__ = [
     "SUITES", "STAND_LEVELS", "WALK_LEVELS", "ENVELOPE_DIRECTIONS", "MODEL_ERROR", "MODEL_PUSH_STAND_LEVELS",
     "MODEL_PUSH_WALK_LEVELS", "TRUNK_COM_SHIFT", "model_error_world", "SOFT_STAND_LEVELS", "SUSTAINED_LEVELS",
-    "SLOPE_LEVELS", "LEVEL_UNITS", "SUITE_WORLD",
+    "SLOPE_LEVELS", "LEVEL_UNITS", "SUITE_WORLD", "DEVELOPMENT_DRAWS", "REPORTING_DRAWS", "DRAW_SPLITS",
     "DISCRIMINATING_SUITES", "Scenario", "make_suite", "scenario_hash", "level_unit",
 ]
 
@@ -120,6 +127,15 @@ def level_unit(suite: str) -> str:
     ``""`` where it has none)."""
     return LEVEL_UNITS.get(suite, "× J_cap" if suite.startswith("stand") else "N·s")
 ENVELOPE_DIRECTIONS = 16
+
+#: The development draws (suite seeds): for tuning and diagnosis, as often as one likes.  Suite seed 0
+#: is what ``make evaluate`` (``evaluate.py`` without ``--seed``) runs.
+DEVELOPMENT_DRAWS = (0, 1, 2, 3, 4)
+#: The reporting draws: never looked at while tuning; run once per claim, at the end, for the README's
+#: headline comparisons (``evaluate.py --suite-seeds reporting``).
+REPORTING_DRAWS = (100, 101, 102)
+#: The words ``--suite-seeds`` accepts for the two halves of the split.
+DRAW_SPLITS = {"development": DEVELOPMENT_DRAWS, "reporting": REPORTING_DRAWS}
 
 
 @dataclasses.dataclass(frozen=True)
