@@ -27,9 +27,11 @@ The environment is assembled from rooms of its own:
 
 **Fall rule** (termination, ``info["fallen"]``): after the last tick of each control
 step, the trunk below 60 % of its standing height, tilted more than 45°, or any body but
-the feet touching the floor (:func:`balance_env.sim.fallen`); a physics blow-up also
-ends the episode, with ``info["sim_unstable"] = True``, a zero observation and the
-``fall`` reward alone.  Calling :meth:`BalanceEnv.step` after an episode ended
+the feet touching the floor (:func:`balance_env.sim.fallen`); a physics blow-up, a NaN,
+inf or huge servo target (:class:`balance_env.sim.SimulationUnstable`) or a step whose
+reward would not be finite (a non-finite measurement) also ends the episode as a fall,
+with ``info["sim_unstable"] = True``, a zero observation and the ``fall`` reward alone:
+a reward is never NaN.  Calling :meth:`BalanceEnv.step` after an episode ended
 (terminated or truncated) warns once (``gym.logger.warn``, as Gymnasium's own envs do)
 and keeps stepping the same world; call :meth:`BalanceEnv.reset` instead.
 
@@ -42,6 +44,7 @@ every reset, since the world is drawn per episode), ``env.dt`` is the control pe
 from __future__ import annotations
 
 import inspect
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -354,13 +357,21 @@ class BalanceEnv(gym.Env):
         meas, fell, unstable = status.meas, status.fell, status.unstable
         self._steps += 1
         self._fallen = fell
+        if not unstable:
+            try:
+                terms = self.reward.terms(meas, self.pattern.sample(self.sim.tick), self.rollout.last_theta, fell)
+                reward = self.reward.total(terms)
+            except OverflowError:  # a diverged measurement (a COG error of 1e200 m: Python's float ** raises)
+                reward = math.nan
+            if not math.isfinite(reward):  # a non-finite measurement or target: no NaN reward, an end
+                unstable = fell = self._fallen = True
+                meas = None
         if unstable:
             obs = np.zeros(self.observation_space.shape, np.float32)
             terms = self.reward.unstable_terms()
+            reward = self.reward.total(terms)
         else:
             obs = self._observation(meas)
-            terms = self.reward.terms(meas, self.pattern.sample(self.sim.tick), self.rollout.last_theta, fell)
-        reward = self.reward.total(terms)
         terminated = bool(fell)
         truncated = (not terminated) and self._steps >= self.episode_steps
         self._ended = self._ended or terminated or truncated

@@ -15,9 +15,11 @@ One 1 ms tick of :class:`Rollout` is, in this order:
 **Fall rule.**  :func:`balance_env.sim.fallen` against ``spec.stand_trunk_height`` is
 checked after the last ``sim.step`` of every check period: at the end of each
 :meth:`Rollout.advance` (the environment's control step), and every ``check_period``
-ticks (default 10 = 10 ms) of :meth:`Rollout.run`.  A physics blow-up
-(:class:`balance_env.sim.SimulationUnstable`) never escapes: it is reported as
-``unstable=True`` (and counts as a fall).
+ticks (default 10 = 10 ms) of :meth:`Rollout.run`.  A physics blow-up or a NaN/inf
+servo target from the controller (:class:`balance_env.sim.SimulationUnstable`, raised by
+``sim.step`` on the tick it happens) never escapes: it is reported as ``unstable=True``
+(and counts as a fall), so a controller whose output goes non-finite is never scored as
+surviving.
 """
 
 from __future__ import annotations

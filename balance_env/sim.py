@@ -12,6 +12,16 @@ at most ``joint_speed_limit · dt`` per tick; MuJoCo has no joint-velocity clamp
 tilting floor (gravity updated every tick before ``mj_step1``).  Without them the step
 is exactly the nominal one.
 
+**A bad state or target ends the episode.**  After every tick MuJoCo's warning counters
+are read with the joint velocities and the controls (live views, one compiled call, no
+allocation): a bad position, velocity or acceleration (``mjWARN_BADQPOS``, ``BADQVEL``,
+``BADQACC``), a bad control (``mjWARN_BADCTRL``: MuJoCo zeroes a NaN servo target and
+steps on with a printed warning), a non-finite velocity, or a non-finite target (a
+position actuator clamps an infinite one to its range without a warning) raises
+:class:`SimulationUnstable`.  With a speed limit the target is checked before the
+slew-rate limit, which would clip ``inf - target`` to a finite step.  A finite episode
+is stepped exactly as before.
+
 The closed loop around it (pushes, measurement, controller, fall checks) is
 :class:`balance_env.rollout.Rollout`; :func:`fallen` is the fall rule it applies.
 """
@@ -31,15 +41,20 @@ from .world import WorldSample, build_model, floor_gravity
 
 __all__ = ["Push", "Simulation", "SimulationUnstable", "fallen"]
 
+#: MuJoCo's warnings that end an episode as unstable: a bad state, or a bad servo target
+#: (MuJoCo zeroes the controls and steps on).
 _BAD = (
     int(mujoco.mjtWarning.mjWARN_BADQACC),
     int(mujoco.mjtWarning.mjWARN_BADQPOS),
     int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADCTRL),
 )
+_BADCTRL = int(mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
 class SimulationUnstable(BalanceEnvRuntimeError):
-    """The physics produced NaN/inf or MuJoCo flagged a bad state."""
+    """The physics produced NaN/inf, MuJoCo flagged a bad state or control, or a servo
+    target was NaN or inf: the episode ends as a fall (``sim_unstable``)."""
 
 
 class Push(NamedTuple):
@@ -80,12 +95,13 @@ class Simulation(BoundViews):
         self.tick = 0
         self.reset()
 
-    _VIEWS = ("_warnings", "_qvel", "_views")
+    _VIEWS = ("_warnings", "_qvel", "_ctrl", "_views")
 
     def _bind(self) -> None:
         """Views of ``data`` read every tick, made once (MjData's arrays never move)."""
         self._warnings = self.data.warning.number  # a live view of the counters
         self._qvel = self.data.qvel
+        self._ctrl = self.data.ctrl
         self._views = state_views(self.data)
 
     # ------------------------------------------------------------------ state
@@ -151,11 +167,17 @@ class Simulation(BoundViews):
 
         With a speed limit the servo target moves towards ``ctrl`` by at most
         ``joint_speed_limit · dt`` per joint.  Raises :class:`SimulationUnstable` if the
-        state goes non-finite or MuJoCo flags a bad acceleration/position/velocity."""
+        state goes non-finite, MuJoCo flags a bad acceleration/position/velocity/control,
+        or a target is NaN or inf (with a speed limit it is checked before the limit,
+        which would make an infinite one finite)."""
         model, data = self.model, self.data
         if self._slew is not None:
             t = self._target
-            t += np.clip(np.asarray(ctrl, dtype=float) - t, -self._slew, self._slew)
+            c = np.asarray(ctrl, dtype=float)
+            if not np.isfinite(c).all():
+                raise SimulationUnstable(f"non-finite servo target at t = {self.time:.3f} s "
+                                         f"(joints {np.flatnonzero(~np.isfinite(c)).tolist()})")
+            t += np.clip(c - t, -self._slew, self._slew)
             ctrl = t
         data.ctrl[self._ctrl_ids] = ctrl
         if self._push_ticks:
@@ -165,18 +187,25 @@ class Simulation(BoundViews):
         if self._tilting:
             model.opt.gravity[:] = floor_gravity(self.world, self.tick * self.dt, self._g)
         mujoco.mj_step1(model, data)
-        if _unstable(self._warnings, self._qvel):
-            raise SimulationUnstable(f"simulation unstable at t = {self.time:.3f} s")
+        if _unstable(self._warnings, self._qvel, self._ctrl):
+            what = ("a NaN or inf servo target" if self._warnings[_BADCTRL] > 0 or not np.isfinite(self._ctrl).all()
+                    else "simulation unstable")
+            raise SimulationUnstable(f"{what} at t = {self.time:.3f} s")
 
 
 @njit
-def _unstable(warnings, qvel) -> bool:
-    """MuJoCo flagged a bad position/velocity/acceleration, or a velocity is not finite."""
+def _unstable(warnings, qvel, ctrl) -> bool:
+    """MuJoCo flagged a bad position/velocity/acceleration or control, or a velocity or
+    a control is not finite (MuJoCo zeroes a NaN control with ``mjWARN_BADCTRL``, but a
+    position actuator clamps an infinite one to its range without a warning)."""
     for w in _BAD:
         if warnings[w] > 0:
             return True
     for v in qvel:
         if not np.isfinite(v):
+            return True
+    for c in ctrl:
+        if not np.isfinite(c):
             return True
     return False
 
