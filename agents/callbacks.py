@@ -109,7 +109,7 @@ class SeededEvalCallback(EvalCallback):
 
 class SaveBestCallback(BaseCallback):
     """``callback_on_new_best`` of the evaluation: saves ``best_model.zip``, its
-    VecNormalize statistics ``best_model_vecnormalize.pkl`` and ``best_model.yml``
+    VecNormalize statistics ``best_model_vecnormalize.pkl`` (and ``.npz``) and ``best_model.yml``
     (mean reward, fall rate, step), all atomically, in ``folder``."""
 
     def __init__(self, folder: str | Path, verbose: int = 0):
@@ -144,7 +144,7 @@ class AtomicCheckpointCallback(CheckpointCallback):
                 atomic_write(path, self.model.save_replay_buffer)
             vn = self.model.get_vec_normalize_env()
             if self.save_vecnormalize and vn is not None:
-                atomic_write(self._checkpoint_path("vecnormalize_", extension="pkl"), vn.save)
+                save_vecnormalize_atomic(vn, self._checkpoint_path("vecnormalize_", extension="pkl"))  # + .npz
             path = self._checkpoint_path(extension="zip")
             atomic_write(path, self.model.save)
             if self.verbose >= 2:

@@ -1,6 +1,11 @@
 """Run-folder files: YAML dumps, atomic writes with shared permissions, companion files
 (VecNormalize statistics, replay buffers) and the run's ``config.yml``.
 
+VecNormalize statistics are saved twice, side by side: ``<name>.pkl`` (SB3's pickle, which
+``VecNormalize.load`` and rl-zoo3 read) and ``<name>.npz`` (the same statistics as arrays,
+which :mod:`balance_env.agents.safeload` reads without unpickling anything);
+:func:`find_vecnormalize` prefers the ``.npz`` of each candidate name.
+
 Every file of a run is written to a temporary file in the same folder and renamed into
 place (``os.replace``), so a kill leaves either the old file or the new one, never a torn
 one.  The result has mode ``0666 & ~umask`` (0644 under the usual umask 022), like a file
@@ -22,12 +27,13 @@ import yaml
 
 __all__ = ["CONFIG_NAME", "RUN_FILES", "to_plain", "dump_yaml", "atomic_write", "atomic_write_text",
            "save_model_atomic", "save_vecnormalize_atomic", "save_replay_buffer_atomic", "find_companion",
-           "find_run_config", "zoo_params_dir", "run_files", "move_run_aside"]
+           "find_vecnormalize", "find_run_config", "zoo_params_dir", "run_files", "move_run_aside"]
 
 CONFIG_NAME = "config.yml"
 #: What train.py writes into a run folder (names or glob patterns); ``--force`` moves these aside.
-RUN_FILES = (CONFIG_NAME, "result.yml", "final_model.zip", "vecnormalize.pkl", "replay_buffer.pkl",
-             "best_model.zip", "best_model_vecnormalize.pkl", "best_model.yml", "checkpoints", "monitor",
+RUN_FILES = (CONFIG_NAME, "result.yml", "final_model.zip", "vecnormalize.pkl", "vecnormalize.npz", "replay_buffer.pkl",
+             "best_model.zip", "best_model_vecnormalize.pkl", "best_model_vecnormalize.npz", "best_model.yml",
+             "checkpoints", "monitor",
              "tensorboard", "progress*.csv", "evaluations.npz", "eval_resume*", "training_curves.png")
 
 
@@ -93,7 +99,15 @@ def save_model_atomic(model, path: str | Path) -> Path:
 
 
 def save_vecnormalize_atomic(vecnormalize, path: str | Path) -> Path:
-    return atomic_write(path, vecnormalize.save)
+    """Save the statistics to ``path`` (SB3's pickle, ``.pkl``) and the same statistics
+    as arrays beside it (``.npz``, :func:`balance_env.agents.safeload.write_vecnormalize_npz`),
+    each atomically; returns ``path``."""
+    from .safeload import write_vecnormalize_npz
+
+    path = Path(path)
+    atomic_write(path, vecnormalize.save)
+    write_vecnormalize_npz(vecnormalize, path.with_suffix(".npz"))
+    return path
 
 
 def save_replay_buffer_atomic(model, path: str | Path) -> Path:
@@ -103,22 +117,39 @@ def save_replay_buffer_atomic(model, path: str | Path) -> Path:
 _CKPT_RE = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps$")
 
 
-def find_companion(model_path: str | Path, kind: str = "vecnormalize") -> tuple[Path | None, list[Path]]:
+def find_companion(model_path: str | Path, kind: str = "vecnormalize", ext: str = "pkl",
+                   ) -> tuple[Path | None, list[Path]]:
     """The ``kind`` file (``vecnormalize`` or ``replay_buffer``) saved next to a model:
-    ``<model>_<kind>.pkl``, SB3's checkpoint name ``<prefix>_<kind>_<N>_steps.pkl`` for
-    ``<prefix>_<N>_steps.zip``, ``<kind>.pkl`` in the same folder, or (a model rl-zoo3
-    trained) ``vecnormalize.pkl`` in its :func:`zoo_params_dir`.  Returns (the first that exists or None,
+    ``<model>_<kind>.<ext>``, SB3's checkpoint name ``<prefix>_<kind>_<N>_steps.<ext>`` for
+    ``<prefix>_<N>_steps.zip``, ``<kind>.<ext>`` in the same folder, or (a model rl-zoo3
+    trained) ``vecnormalize.<ext>`` in its :func:`zoo_params_dir`.  Returns (the first that exists or None,
     the candidates tried)."""
+    cands = _companion_candidates(model_path, kind, (ext,))
+    for c in cands:
+        if c.is_file():
+            return c, cands
+    return None, cands
+
+
+def _companion_candidates(model_path, kind: str, exts: tuple[str, ...]) -> list[Path]:
     p = Path(model_path)
     stem = p.name[:-4] if p.name.endswith(".zip") else p.name
-    cands = [p.parent / f"{stem}_{kind}.pkl"]
+    names = [p.parent / f"{stem}_{kind}"]
     m = _CKPT_RE.match(stem)
     if m:
-        cands.append(p.parent / f"{m['prefix']}_{kind}_{m['steps']}_steps.pkl")
-    cands.append(p.parent / f"{kind}.pkl")
+        names.append(p.parent / f"{m['prefix']}_{kind}_{m['steps']}_steps")
+    names.append(p.parent / kind)
     zoo = zoo_params_dir(p)
     if kind == "vecnormalize" and zoo is not None:
-        cands.append(zoo / "vecnormalize.pkl")
+        names.append(zoo / "vecnormalize")
+    return [n.with_name(f"{n.name}.{e}") for n in names for e in exts]
+
+
+def find_vecnormalize(model_path: str | Path) -> tuple[Path | None, list[Path]]:
+    """The VecNormalize statistics saved with a model, as :func:`find_companion` finds
+    them, the ``.npz`` (arrays) before the ``.pkl`` of the same name.  Returns (the first
+    that exists or None, the candidates tried)."""
+    cands = _companion_candidates(model_path, "vecnormalize", ("npz", "pkl"))
     for c in cands:
         if c.is_file():
             return c, cands
