@@ -13,13 +13,17 @@ Training is ``balance-train`` (or ``python train.py``; ``--help``); hyperparamet
 
 A model without this project's ``config.yml`` (e.g. trained by rl-zoo3) loads given its
 action mode: ``load_agent("ppo:model.zip", action_mode="residual", env_kwargs={...})``.
+Loading runs no code from the agent's files: the policy is rebuilt from the algorithm,
+the env's spaces and the readable parts of the zip, the weights read as tensors, the
+normalisation statistics from ``vecnormalize.npz`` (:mod:`.safeload`); ``trust=True`` or
+``BALANCE_ENV_TRUST_AGENT=1`` uses SB3's own (unpickling) loader instead.
 
 Modules: :mod:`.config` (the typed run configuration), :mod:`.experiment` (one run: set
 up, learn, save), :mod:`.train` (the command line), :mod:`.sweep` (seed sweeps,
 ``--seeds 0,1,2``, locally or one Ray task per seed), :mod:`.hparams` (hyperparameter
 files), :mod:`.models` (algorithms, zero-initialised start), :mod:`.envs` (training envs;
 ``--vec-env auto|dummy|subproc``), :mod:`.callbacks`, :mod:`.seeds`, :mod:`.files` (atomic
-run files), :mod:`.loading`.
+run files), :mod:`.loading`, :mod:`.safeload` (loading without unpickling).
 Importing this package does not import torch or SB3.
 
 Zero-initialised start (``zero_init: true``; every balancer mode: ``gains``, ``weights``,
@@ -48,10 +52,11 @@ Run folder (``--out RUN``)::
 
     RUN/config.yml                     the exact config (rerun: train.py --config RUN/config.yml)
     RUN/final_model.zip                model at the end (also after Ctrl-C / SIGTERM)
-    RUN/vecnormalize.pkl               its observation-normalisation statistics
+    RUN/vecnormalize.pkl               its observation-normalisation statistics (and, the same
+                                       as arrays, vecnormalize.npz, which the safe loader reads)
     RUN/best_model.zip                 best evaluation mean reward so far
     RUN/best_model_vecnormalize.pkl    ... and its statistics; best_model.yml: reward, fall rate
-    RUN/checkpoints/rl_model_<N>_steps.zip, rl_model_vecnormalize_<N>_steps.pkl
+    RUN/checkpoints/rl_model_<N>_steps.zip, rl_model_vecnormalize_<N>_steps.pkl (and .npz)
     RUN/result.yml                     status (completed / interrupted), steps, wall time, steps/s
     RUN/progress.csv, RUN/monitor/     SB3 logs; TensorBoard events in RUN/tensorboard/
                                        (or --tensorboard-log DIR/<run name>)

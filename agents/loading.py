@@ -12,12 +12,21 @@ What the loader needs besides the model zip, in order:
    one the loader refuses, naming what it looked for.
 
 VecNormalize statistics are looked up next to the model (see
-:func:`~balance_env.agents.files.find_companion`).
+:func:`~balance_env.agents.files.find_vecnormalize`: ``vecnormalize.npz`` before
+``vecnormalize.pkl``).
+
+**Nothing from the files runs** (by default).  The model zip is read as JSON and
+tensors, the policy rebuilt from the algorithm, the spaces of the env the project builds
+for the agent and the readable ``policy_kwargs``; the statistics come from the ``.npz``
+(arrays), or a ``.pkl`` read by a restricted unpickler; see
+:mod:`balance_env.agents.safeload`.  ``trust=True`` or ``BALANCE_ENV_TRUST_AGENT=1``
+lets SB3's own ``load`` and ``pickle.load`` read them instead (with a warning: they run
+code from the file), e.g. for a policy class or activation the safe loader does not
+rebuild.
 """
 
 from __future__ import annotations
 
-import pickle
 import warnings
 from pathlib import Path
 
@@ -33,15 +42,16 @@ from balance_env.errors import (
 )
 
 from .envs import limit_threads
-from .files import CONFIG_NAME, find_companion, find_run_config, zoo_params_dir
+from .files import CONFIG_NAME, find_run_config, find_vecnormalize, zoo_params_dir
 from .hparams import ACTION_MODES, ALGO_NAMES, DEFAULT_ACTION_MODE, normalize_kwargs
 from .models import get_algo_class
+from .safeload import ObsNormalization, load_model_safe, read_obs_normalization, trusted, warn_trusted
 from .seeds import EVAL_SEED_BASE
 
 __all__ = ["PRETRAINED_DIR", "Agent", "agent_model_path", "bundled_agents", "load_agent", "evaluate_agent",
            "read_zoo_args"]
 
-#: The bundled agents: ``pretrained/<name>/{model.zip, config.yml, vecnormalize.pkl}``.
+#: The bundled agents: ``pretrained/<name>/{model.zip, config.yml, vecnormalize.npz, vecnormalize.pkl}``.
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 
 
@@ -80,18 +90,9 @@ def read_zoo_args(folder: str | Path, name: str = "args.yml") -> dict:
     return args
 
 
-def _load_vecnormalize(path: Path):
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    try:
-        with open(path, "rb") as f:
-            vn = pickle.load(f)
-    except Exception as exc:
-        raise BalanceEnvValueError(f"{path} is not a valid VecNormalize statistics file "
-                                   f"({type(exc).__name__}: {exc})") from exc
-    if not isinstance(vn, VecNormalize):
-        raise BalanceEnvValueError(f"{path} is not a VecNormalize statistics file (it holds a {type(vn).__name__})")
-    vn.training = False
+def _load_vecnormalize(path: Path, trust: bool = False) -> ObsNormalization:
+    """The statistics, frozen for evaluation (``.npz``, or a ``.pkl``: restricted unless trusted)."""
+    vn = read_obs_normalization(path, trust)
     vn.norm_reward = False
     return vn
 
@@ -102,8 +103,11 @@ class Agent:
 
     Attributes:
         algo: ``"ppo"`` or ``"sac"``.
-        model: the SB3 model.
-        vecnormalize: the VecNormalize statistics (None if the run did not normalise).
+        model: a :class:`~balance_env.agents.safeload.SafeModel` (``predict``, ``policy``,
+            the spaces, ``num_timesteps``), or the SB3 model itself when loaded trusted.
+        vecnormalize: the observation normalisation statistics, an
+            :class:`~balance_env.agents.safeload.ObsNormalization` (``obs_rms``,
+            ``normalize_obs``; None if the run did not normalise).
         config: the run's ``config.yml`` (None if the model has none).
         env_id, action_mode, env_kwargs: what to build the matching env from (``env_id``
             may be None for a model saved without a config: the caller builds the env).
@@ -181,20 +185,79 @@ def _resolve_path(spec: str, path_s: str) -> Path:
     return path
 
 
+def _modes_with(n_actions: int) -> list[str]:
+    """The action modes whose action has ``n_actions`` numbers (on HOAP-1)."""
+    from balance_env.actions import make_action_mode
+    from balance_env.robot import hoap1
+
+    n_joints = hoap1().n_joints
+    return [m for m in ACTION_MODES if make_action_mode(m, n_joints).size() == n_actions]
+
+
+def _no_mode_error(path: Path) -> BalanceEnvValueError:
+    from .safeload import file_space_shapes, read_model_zip
+
+    hint = ""
+    try:
+        shape = file_space_shapes(read_model_zip(path))["action_space"]
+        modes = _modes_with(int(np.prod(shape)))
+        hint = (f"; its {int(np.prod(shape))} actions fit {', '.join(modes) or 'no action mode of HOAP-1'}"
+                f"{' (the action space does not tell them apart)' if len(modes) > 1 else ''}")
+    except Exception:  # the message only; a broken file is reported by the load itself
+        pass
+    return BalanceEnvValueError(f"{path}: no {CONFIG_NAME} in {path.resolve().parent} or its parent and no "
+                                f"rl-zoo3 args.yml beside it; pass the model's action_mode (one of "
+                                f"{', '.join(ACTION_MODES)}; balance-evaluate: --agent-action-mode) and its "
+                                f"env_kwargs (--agent-env-kwargs){hint}")
+
+
+def _env_spaces(env_id: str | None, action_mode: str, env_kwargs: dict | None):
+    """(observation space, action space) of the env the project builds for the agent:
+    ``gym.make(env_id, ...)``, or ``BalanceEnv(...)`` when the env id is unknown (as the
+    benchmark runs such a model)."""
+    from balance_env.env import BalanceEnv
+
+    kwargs = dict(env_kwargs or {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the -v0/-v1 ids of the bundled agents are out of date, on purpose
+        try:
+            env = gym.make(env_id, action_mode=action_mode, **kwargs) if env_id is not None else \
+                BalanceEnv(action_mode=action_mode, **kwargs)
+        except gym.error.Error as exc:
+            raise BalanceEnvValueError(f"cannot make the agent's env {env_id!r}: {exc}") from exc
+    try:
+        return env.observation_space, env.action_space
+    finally:
+        env.close()
+
+
 def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | None = None,
-               env_id: str | None = None, device: str = "cpu") -> Agent:
+               env_id: str | None = None, device: str = "cpu", trust: bool = False) -> Agent:
     """Load ``"ppo:PATH"`` / ``"sac:PATH"`` (a model zip, ``.zip`` may be left out, or a
     run folder) or ``"ppo:NAME"`` (a bundled agent, see :func:`bundled_agents`).
 
     ``action_mode``, ``env_kwargs`` and ``env_id`` describe a model saved without this
     project's ``config.yml`` (e.g. trained by rl-zoo3 or by hand); with a config they must
-    agree with it (``env_kwargs`` are merged over the config's).
+    agree with it (``env_kwargs`` are merged over the config's).  Without a config or
+    rl-zoo3 arguments the action mode must be given: the action space cannot tell
+    ``weights``, ``joint_residual``, ``joint_offset`` and ``posture_offset`` apart (20
+    numbers each), nor any mode's scales.
+
+    By default nothing from the files is unpickled (:mod:`balance_env.agents.safeload`):
+    the policy is rebuilt for the spaces of the env the project builds for the agent
+    (``gym.make(env_id, action_mode=..., **env_kwargs)``) with the weights of
+    ``policy.pth`` (``weights_only``), and the statistics come from ``vecnormalize.npz``
+    (or a ``vecnormalize.pkl`` through a restricted unpickler).  ``trust=True`` (or
+    ``BALANCE_ENV_TRUST_AGENT=1``) uses SB3's ``load`` and ``pickle.load`` instead, which
+    run code from the files: it warns so.
 
     Raises:
         BalanceEnvValueError: unknown algorithm prefix (lists ppo, sac) or action mode; a
-            file that is not a valid SB3 model or VecNormalize pickle (names the path); a
-            model saved by the other algorithm; a model with neither a config nor an
-            action mode.
+            file that is not a valid SB3 model or VecNormalize statistics file (names the
+            path); a model saved by the other algorithm; a model with neither a config
+            nor an action mode; (untrusted) a policy the safe loader does not rebuild
+            (another policy class, an unknown activation), weights that do not fit the
+            rebuilt policy, a pickle that refers to anything but statistics.
         BalanceEnvFileError: the model (or the VecNormalize stats the run says it saved)
             does not exist; names the path(s).
     """
@@ -212,6 +275,7 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
         raise BalanceEnvValueError(f"unknown action_mode {action_mode!r}; allowed: {', '.join(ACTION_MODES)}")
     if env_kwargs is not None and not isinstance(env_kwargs, dict):
         raise BalanceEnvTypeError(f"env_kwargs must be a dict, got {type(env_kwargs).__name__}")
+    trust = trusted(trust)
     path = _resolve_path(spec, path_s)
     cfg_path = find_run_config(path)
     config = None
@@ -241,26 +305,37 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
             env_id = env_id or args.get("env")
             env_kwargs = {**zoo_kwargs, **(env_kwargs or {})}
     limit_threads(1)
-    cls = get_algo_class(algo)
-    custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            model = cls.load(path, device=device, custom_objects=custom)
-    except Exception as exc:
-        raise BalanceEnvValueError(f"{path} is not a valid SB3 {algo.upper()} model "
-                                   f"({type(exc).__name__}: {exc})") from exc
-    if config is None and action_mode is None:
-        raise BalanceEnvValueError(f"{path}: no {CONFIG_NAME} in {path.resolve().parent} or its parent and no "
-                                   f"rl-zoo3 args.yml beside it; pass the model's action_mode (one of "
-                                   f"{', '.join(ACTION_MODES)}) and its env_kwargs")
-    vn_path, tried = find_companion(path, "vecnormalize")
+    if trust:
+        warn_trusted(path)
+        if config is None and action_mode is None:
+            raise _no_mode_error(path)
+        cls = get_algo_class(algo)
+        custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                model = cls.load(path, device=device, custom_objects=custom)
+        except Exception as exc:
+            raise BalanceEnvValueError(f"{path} is not a valid SB3 {algo.upper()} model "
+                                       f"({type(exc).__name__}: {exc})") from exc
+    else:
+        _check_zip(path, algo)
+        if config is None and action_mode is None:
+            raise _no_mode_error(path)
+        cfg = config or {}
+        the_env_id = cfg.get("env_id", env_id)
+        the_mode = cfg.get("action_mode", action_mode)
+        the_kwargs = {**(cfg.get("env_kwargs") or {}), **(env_kwargs or {})}
+        spaces = _env_spaces(the_env_id, the_mode, the_kwargs)
+        config_pk = (cfg.get("hyperparams") or {}).get("policy_kwargs")
+        model = load_model_safe(path, algo, spaces, device=device, config_kwargs=config_pk)
+    vn_path, tried = find_vecnormalize(path)
     vn = None
     if vn_path is not None:
-        vn = _load_vecnormalize(vn_path)
-        if vn.observation_space.shape != model.observation_space.shape:
+        vn = _load_vecnormalize(vn_path, trust)
+        if vn.shape != tuple(model.observation_space.shape):
             raise BalanceEnvValueError(f"{vn_path}: statistics for observations of shape "
-                                       f"{vn.observation_space.shape}, the model takes {model.observation_space.shape}")
+                                       f"{vn.shape}, the model takes {model.observation_space.shape}")
     elif wants_norm:
         raise BalanceEnvFileError(f"{path}: the run normalised observations but no VecNormalize statistics were "
                                   f"found; tried {', '.join(str(c) for c in tried)}")
@@ -268,6 +343,26 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
         warnings.warn(f"{path}: no VecNormalize statistics found (tried {', '.join(str(c) for c in tried)}); "
                       f"using raw observations", stacklevel=2)
     return Agent(algo, model, vn, config, path, env_id=env_id, action_mode=action_mode, env_kwargs=env_kwargs)
+
+
+def _check_zip(path: Path, algo: str) -> None:
+    """A readable SB3 zip (its data JSON and its members), before anything is built."""
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            if "data" not in names or "policy.pth" not in names:
+                raise ValueError(f"it lacks 'data'/'policy.pth' (has {names[:6]})")
+            bad = z.testzip()
+            if bad is not None:
+                raise ValueError(f"corrupt member {bad!r}")
+            if not isinstance(json.loads(z.read("data")), dict):
+                raise ValueError("its 'data' entry is not a JSON object")
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, UnicodeDecodeError) as exc:
+        raise BalanceEnvValueError(f"{path} is not a valid SB3 {algo.upper()} model "
+                                   f"({type(exc).__name__}: {exc})") from exc
 
 
 def evaluate_agent(agent: Agent, episodes: int = 2, seed: int = EVAL_SEED_BASE, **env_kwargs) -> list[dict]:

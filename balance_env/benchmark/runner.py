@@ -76,6 +76,7 @@ def _agents():
         import balance_env.agents as agents
         import balance_env.agents.files  # noqa: F401  (find_run_config, zoo_params_dir)
         import balance_env.agents.loading  # noqa: F401  (agent_model_path)
+        import balance_env.agents.safeload  # noqa: F401  (trusted, read_obs_normalization)
     except ImportError as exc:
         raise BalanceEnvValueError(f"agents need the rl extra (pip install 'balance_env[rl]'): {exc}") from exc
     return agents
@@ -99,8 +100,11 @@ def agent_fingerprint(name: str) -> str:
     retrained agent under the same name gets another fingerprint."""
     path = agent_path(name)
     files = _agents().files
+    # the .pkl where there is one (so that an agent's fingerprint did not change when its
+    # .npz was added beside it), else the .npz
+    stats = files.find_companion(path, "vecnormalize")[0] or files.find_companion(path, "vecnormalize", "npz")[0]
     h = hashlib.sha256()
-    for p in (path, files.find_companion(path, "vecnormalize")[0], files.find_run_config(path)):
+    for p in (path, stats, files.find_run_config(path)):
         if p is not None and Path(p).is_file():
             h.update(Path(p).name.encode())
             h.update(Path(p).read_bytes())
@@ -147,9 +151,11 @@ def _check_model_zip(name: str, path: Path) -> None:
 
 def check_controller(name: str, action_mode: str | None = None) -> None:
     """Raise a clear error for an unknown controller name, a missing agent file, an
-    unreadable model archive, or a model that says nothing of its action mode (no
-    ``config.yml``, no rl-zoo3 ``args.yml``) when ``action_mode`` is not given either.
-    Cheap: nothing is loaded (no torch)."""
+    unreadable model archive, a model that says nothing of its action mode (no
+    ``config.yml``, no rl-zoo3 ``args.yml``) when ``action_mode`` is not given either, or
+    (unless trusted: ``BALANCE_ENV_TRUST_AGENT=1``) VecNormalize statistics that the safe
+    loader refuses (a ``.pkl`` that refers to anything but statistics).  Cheap: no model
+    is loaded (no torch)."""
     if not isinstance(name, str):
         raise BalanceEnvTypeError(f"a controller must be a string, got {type(name).__name__}")
     if name in CONTROLLERS or name == "joint_residual":
@@ -167,6 +173,10 @@ def check_controller(name: str, action_mode: str | None = None) -> None:
             raise BalanceEnvValueError(f"{path}: no config.yml beside it or above it and no rl-zoo3 args.yml "
                                        f"(controller {name!r}); give the model's action mode "
                                        f"(--agent-action-mode) and env kwargs (--agent-env-kwargs)")
+        safeload = _agents().safeload
+        stats, _ = files.find_vecnormalize(path)
+        if stats is not None and not safeload.trusted():
+            safeload.read_obs_normalization(stats)  # a refused pickle fails here, before any episode
         return
     raise BalanceEnvValueError(f"unknown controller {name!r}; known: {', '.join(controller_names())}, "
                                f"{', '.join(a + ':PATH' for a in AGENT_ALGOS)}")
