@@ -12,7 +12,7 @@ from __future__ import annotations
 
 __all__ = [
     "BalanceEnvError", "BalanceEnvValueError", "BalanceEnvTypeError", "BalanceEnvKeyError",
-    "BalanceEnvFileError", "BalanceEnvRuntimeError",
+    "BalanceEnvFileError", "BalanceEnvRuntimeError", "BalanceEnvLockedError",
 ]
 
 
@@ -41,3 +41,13 @@ class BalanceEnvFileError(BalanceEnvError, FileNotFoundError):
 
 class BalanceEnvRuntimeError(BalanceEnvError, RuntimeError):
     """An operation called in the wrong state (e.g. ``step`` before ``reset``)."""
+
+
+class BalanceEnvLockedError(BalanceEnvError, RuntimeError):
+    """A folder another live process is writing (it holds the folder's lock,
+    :func:`balance_env.fileio.folder_lock`); ``pid`` is that process's id (``None`` if
+    unknown) and ``path`` the folder."""
+
+    def __init__(self, message: str, path=None, pid: int | None = None):
+        super().__init__(message)
+        self.path, self.pid = path, pid
