@@ -9,8 +9,9 @@ stored with the results.  For each suite, under ``--out/<suite>/``:
                    versions of python, mujoco, numpy, numba, torch and SB3, the
                    environment's dynamics version and ids (``balance_env.ENV_VERSION``)
   episodes.jsonl   one line per (controller, scenario): fallen, time of fall, max COG
-                   error, min ZMP margin, peak joint torque (appended and fsync'ed
-                   line by line: an interrupted run loses nothing already written)
+                   error, min ZMP margin, peak joint torque, and a digest of the line
+                   (a line changed afterwards is refused by --resume); appended and
+                   fsync'ed line by line: an interrupted run loses nothing already written
   summary.json     fall rate per controller and level with a 95 % Wilson interval,
                    critical level (fall-rate grid crossing 50 %), every controller's
                    paired Δ against the reference (bootstrap interval, McNemar p),
@@ -46,6 +47,10 @@ rate with a bootstrap interval and McNemar's exact p.  ``--resume`` continues a 
 of the same scenario list, code, library versions and environment version (a torn
 last line is discarded; any other bad line is an error).  Ctrl-C (SIGINT, also when
 started in the background) stops the run; the episodes written so far are kept.
+Every folder a run writes is locked while it runs (``<folder>/.lock``, ``fcntl.flock``,
+removed at the end): a second ``evaluate`` on the same folder is refused at once (exit
+status 2, naming the first one's pid) and writes nothing; a lock left by a killed run
+does not block.
 
 Examples:
   python evaluate.py
@@ -64,6 +69,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import json
 import multiprocessing as mp
@@ -76,7 +82,7 @@ from pathlib import Path
 
 from ..env import ACTION_MODES
 from ..errors import BalanceEnvError, BalanceEnvValueError
-from ..fileio import atomic_write
+from ..fileio import atomic_write, folder_lock
 from ..plots import plot_envelope, plot_fall_rates
 from .report import comparison_table, pooled_comparison_table, pooled_report, report
 from .runner import agent_fingerprint, bundled_controllers, check_controller, envelope_search, is_agent, run_episode
@@ -238,14 +244,21 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
 
 
 def _open_folder(path: Path, suite: str, seed: int, episodes: int, controllers: list[str], agent_options: dict,
-                 resume: bool) -> ResultsFolder:
-    """The results folder of one suite and scenario seed, checked (nothing written yet)."""
+                 resume: bool, locks: contextlib.ExitStack) -> ResultsFolder:
+    """The results folder of one suite and scenario seed, locked (its lock held by
+    ``locks``) and checked (nothing written yet but the lock file)."""
     scenarios = make_suite(suite, episodes, seed)
     agents = {c: agent_fingerprint(c) for c in controllers if is_agent(c)}
     manifest = make_manifest(suite, seed, episodes, scenarios, scenario_hash(scenarios), agent_options, agents)
     folder = ResultsFolder(path, manifest, scenarios)
+    locks.enter_context(folder.lock())
     folder.open(resume)
     return folder
+
+
+def _lock(locks: contextlib.ExitStack, folder: Path) -> None:
+    """Hold the lock of a folder the run writes files into besides the results folders."""
+    locks.enter_context(folder_lock(folder, "results", hint="or use another --out"))
 
 
 def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int | dict[str, int], seed: int,
@@ -253,23 +266,31 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
                workers: int = 1, resume: bool = False, backend: str = "process", plots: bool = False,
                progress: bool = False, agent_options: dict | None = None,
                reference: str | None = DEFAULT_REFERENCE) -> dict[str, dict]:
-    """Run every suite with its controllers; every folder is checked before anything runs.
+    """Run every suite with its controllers; every folder is locked and checked before
+    anything runs.
 
     ``controllers`` maps each suite to its controller list, ``episodes`` is one count
     or one per suite; every other controller is compared paired with ``reference``
-    where it runs too.  Returns the summaries."""
+    where it runs too.  Every ``out/<suite>/`` (and ``out`` itself for more than one
+    suite: its ``comparison.md``) is locked for the whole run
+    (:meth:`~balance_env.benchmark.store.ResultsFolder.lock`): a folder another process
+    is writing is a :class:`~balance_env.errors.BalanceEnvLockedError` naming its pid,
+    raised before anything is written.  Returns the summaries."""
     agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
     suites = list(suites)
     n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
-    folders = [(s, _open_folder(Path(out) / s, s, seed, n_of[s], controllers[s], agent_options, resume))
-               for s in suites]
-    summaries = {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress,
-                             agent_options, reference)
-                 for s, folder in folders}
-    if len(summaries) > 1:
-        text = comparison_table(summaries)
-        atomic_write(Path(out) / "comparison.md", text)
-        print(f"\n### comparison of {', '.join(summaries)}\n\n{text}", flush=True)
+    with contextlib.ExitStack() as locks:
+        if len(suites) > 1:
+            _lock(locks, Path(out))
+        folders = [(s, _open_folder(Path(out) / s, s, seed, n_of[s], controllers[s], agent_options, resume, locks))
+                   for s in suites]
+        summaries = {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress,
+                                 agent_options, reference)
+                     for s, folder in folders}
+        if len(summaries) > 1:
+            text = comparison_table(summaries)
+            atomic_write(Path(out) / "comparison.md", text)
+            print(f"\n### comparison of {', '.join(summaries)}\n\n{text}", flush=True)
     return summaries
 
 
@@ -330,10 +351,12 @@ def run_draws(suites: Iterable[str], controllers: dict[str, list[str]], episodes
 
     Each draw is a complete results folder, ``out/<suite>/seed-<S>/`` (:func:`draw_folder`:
     manifest, episodes, summary, resumable as a single-seed run's ``out/<suite>/``); every
-    folder is checked before anything is written.  Then per suite ``out/<suite>/pooled.json``
-    (:func:`~balance_env.benchmark.stats.summarize_draws`) and ``pooled.md``, and, for more
-    than one suite, ``out/pooled.md`` (suites × controllers).  Returns, per suite,
-    ``{"draws": {S: summary}, "pooled": pooled}``."""
+    folder is locked and checked before anything is written.  Then per suite
+    ``out/<suite>/pooled.json`` (:func:`~balance_env.benchmark.stats.summarize_draws`) and
+    ``pooled.md``, and, for more than one suite, ``out/pooled.md`` (suites × controllers).
+    Every folder written into (each draw's, each ``out/<suite>/``, and ``out`` for more
+    than one suite) is locked for the whole run, as in :func:`run_suites`.  Returns, per
+    suite, ``{"draws": {S: summary}, "pooled": pooled}``."""
     agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
     suites, draws = list(suites), list(draws)
     if not draws or len(set(draws)) != len(draws) or not all(
@@ -343,15 +366,28 @@ def run_draws(suites: Iterable[str], controllers: dict[str, list[str]], episodes
         raise BalanceEnvValueError("the envelope suite's scenarios do not depend on the seed: it has no draws to "
                                    "pool; run it without --suite-seeds")
     n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
+    with contextlib.ExitStack() as locks:
+        if len(suites) > 1:
+            _lock(locks, Path(out))
+        results = _run_draws(suites, controllers, n_of, draws, Path(out), workers, resume, backend, plots, progress,
+                             agent_options, reference, locks)
+    return results
+
+
+def _run_draws(suites: list[str], controllers: dict[str, list[str]], n_of: dict[str, int], draws: list[int],
+               out: Path, workers: int, resume: bool, backend: str, plots: bool, progress: bool,
+               agent_options: dict, reference: str | None, locks: contextlib.ExitStack) -> dict[str, dict]:
+    """:func:`run_draws` with ``out`` locked as needed; the other locks are taken into ``locks``."""
     folders: dict[str, dict[int, ResultsFolder]] = {}
     for su in suites:
         base = Path(out) / su
+        _lock(locks, base)  # its pooled.json / pooled.md
         for name in ("manifest.json", "episodes.jsonl"):
             if (base / name).exists():
                 raise BalanceEnvValueError(f"{base} holds a single-seed run ({name}); the draws of --suite-seeds "
                                            "would be mixed with it: use another --out")
         folders[su] = {s: _open_folder(draw_folder(out, su, s), su, s, n_of[su], controllers[su], agent_options,
-                                       resume) for s in draws}
+                                       resume, locks) for s in draws}
     results: dict[str, dict] = {}
     for su in suites:
         summaries = {s: _run_one(folder, su, controllers[su], s, n_of[su], workers, backend, plots, progress,
@@ -364,7 +400,7 @@ def run_draws(suites: Iterable[str], controllers: dict[str, list[str]], episodes
         atomic_write(base / "pooled.md", text)
         print(f"\n{text}", flush=True)
         results[su] = {"draws": summaries, "pooled": pooled}
-    if len(results) > 1:
+    if len(results) > 1:  # out is locked by the caller
         text = pooled_comparison_table({su: r["pooled"] for su, r in results.items()})
         atomic_write(Path(out) / "pooled.md", text)
         print(f"\n### pooled comparison of {', '.join(results)}\n\n{text}", flush=True)

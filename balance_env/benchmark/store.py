@@ -1,4 +1,5 @@
-"""A suite's results folder: ``manifest.json`` and ``episodes.jsonl``, read strictly.
+"""A suite's results folder: ``manifest.json`` and ``episodes.jsonl``, read strictly,
+written by one process at a time.
 
 The manifest names the suite, seed, scenario list and its SHA-256, the hash of the code
 that decides results (:func:`code_hash`), the versions of the libraries that do
@@ -8,9 +9,28 @@ bumped when what they simulate changes) and the agent options of the run; ``--re
 continues a folder only when all of them agree (a manifest without an environment
 version is of the first release, version 0).  Every line of ``episodes.jsonl`` is checked
 (:func:`read_records`): it must be one JSON record of this scenario list, of a scenario
-index in it and matching it, and no (controller, index) pair may appear twice; anything
-else is an error naming the file and the line.  Only a torn *last* line (no final
-newline, as a kill mid-write leaves it) is discarded, when the file is next appended to.
+index in it and matching it, carrying its digest, and no (controller, index) pair may
+appear twice; anything else is an error naming the file and the line.  Only a torn
+*last* line (no final newline, as a kill mid-write leaves it) is discarded, when the file
+is next appended to.
+
+**Digests.**  Every record carries ``"digest"``: :func:`record_digest`, the first 16 hex
+digits of the SHA-256 of the manifest's scenario hash and the record's canonical JSON
+(sorted keys, no spaces) without that field.  It is a checksum, not a signature: it finds
+a record changed by accident or by hand (a result edited, a line cut short and completed,
+a line pasted from a folder of another scenario list), not a deliberate forgery, which
+anyone who can edit the file can make by recomputing it.  It depends only on the record,
+so two runs of the same inputs still write byte-identical lines.  It is required: a
+record without one is refused (records written before digests existed are of older code,
+whose folders ``--resume`` refuses anyway, by :func:`code_hash`).  :func:`read_records`
+returns the records without it, so it enters no statistics and no report.
+
+**Locks.**  A process writing a folder holds its lock (:meth:`ResultsFolder.lock`,
+:func:`balance_env.fileio.folder_lock`: ``fcntl.flock`` on ``<folder>/.lock``, which
+names the holder's pid) from before the folder is checked until its summary is written;
+a second writer is refused with a :class:`~balance_env.errors.BalanceEnvLockedError`
+naming that pid.  :meth:`ResultsFolder.open` itself takes no lock (the check it makes only
+holds for a caller that has taken it).
 """
 
 from __future__ import annotations
@@ -27,12 +47,12 @@ from typing import IO, Any
 from .. import STAND_ID, WALK_ID
 from ..env import ENV_VERSION
 from ..errors import BalanceEnvFileError, BalanceEnvValueError
-from ..fileio import atomic_write
+from ..fileio import atomic_write, folder_lock
 from .suites import Scenario
 
 __all__ = [
     "PRESENTATION_ONLY", "VERSIONED", "code_hash", "library_versions", "env_version", "make_manifest", "ResultsFolder",
-    "read_records",
+    "read_records", "record_digest", "DIGEST_KEY",
 ]
 
 #: Package files that only draw or write up results: they do not enter :func:`code_hash`.
@@ -42,6 +62,8 @@ VERSIONED = ("mujoco", "numpy", "numba", "torch", "stable-baselines3")
 _COMMON_KEYS = ("scenario_hash", "suite", "controller", "index", "level", "pattern", "pushes", "fallen")
 _EPISODE_KEYS = ("time_of_fall", "sim_unstable", "max_com_error", "min_zmp_margin", "peak_joint_torque")
 _ENVELOPE_KEYS = ("critical_impulse", "direction", "evaluations")
+#: The field of a record that holds its :func:`record_digest`.
+DIGEST_KEY = "digest"
 
 
 def code_hash() -> str:
@@ -84,6 +106,16 @@ def make_manifest(suite: str, seed: int, episodes: int, scenarios: Sequence[Scen
             "agents": dict(agents or {}), "scenarios": [s.as_dict() for s in scenarios]}
 
 
+def record_digest(rec: dict, scenario_list_hash: str) -> str:
+    """The digest a record carries (in :data:`DIGEST_KEY`): the first 16 hex digits of the
+    SHA-256 of ``scenario_list_hash``, a newline and the record's canonical JSON (sorted
+    keys, no spaces, ASCII) without :data:`DIGEST_KEY`.  A record read back from its JSON
+    line gives the digest it was written with (floats round-trip exactly)."""
+    body = {k: v for k, v in rec.items() if k != DIGEST_KEY}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+    return hashlib.sha256(f"{scenario_list_hash}\n{text}".encode()).hexdigest()[:16]
+
+
 def _where(path: Path, line: int) -> str:
     return f"{path}, line {line}"
 
@@ -111,15 +143,24 @@ def _check_record(rec: Any, where: str, scenarios: dict[int, Scenario], h: str) 
     if (rec["suite"], rec["level"], rec["pattern"], rec["pushes"]) != (sc.suite, sc.level, sc.pattern,
                                                                        [dict(p) for p in sc.pushes]):
         raise BalanceEnvValueError(f"{where}: the record's suite/level/pattern/pushes do not match scenario {idx}")
-    return rec
+    digest = rec.get(DIGEST_KEY)
+    if digest is None:
+        raise BalanceEnvValueError(f"{where}: the record has no {DIGEST_KEY!r} (written by hand or by older code); "
+                                   "refusing to trust it: remove the line (--resume reruns it) or use another --out")
+    if digest != record_digest(rec, h):
+        raise BalanceEnvValueError(f"{where}: the record does not match its digest ({str(digest)[:16]!r}): it was "
+                                   "changed after it was written; refusing to count it: remove the line (--resume "
+                                   "reruns it) or use another --out")
+    return {k: v for k, v in rec.items() if k != DIGEST_KEY}
 
 
 def read_records(path: Path, scenarios: Sequence[Scenario], scenario_list_hash: str) -> tuple[list[dict], int]:
     """The records of an episodes file and the length in bytes of its complete lines
     (a torn last line, without its newline, is left out).  Raises
     :class:`~balance_env.errors.BalanceEnvValueError` naming the file and line for a
-    line that is not UTF-8, not JSON, not a record of this scenario list, or that
-    repeats an earlier line's (controller, index)."""
+    line that is not UTF-8, not JSON, not a record of this scenario list, without its
+    digest or not matching it (:func:`record_digest`), or that repeats an earlier line's
+    (controller, index).  The records are returned without their digests."""
     path = Path(path)
     if not path.exists():
         return [], 0
@@ -149,8 +190,9 @@ def read_records(path: Path, scenarios: Sequence[Scenario], scenario_list_hash: 
 
 
 class ResultsFolder:
-    """``folder`` for one suite's run: :meth:`open` checks it (no writes), :meth:`append`
-    writes the manifest if new and opens the episodes file for fsync'ed appends."""
+    """``folder`` for one suite's run: :meth:`lock` makes it one writer's, :meth:`open`
+    checks it (no writes), :meth:`append` writes the manifest if new and opens the episodes
+    file for fsync'ed appends, :meth:`write_record` appends one record with its digest."""
 
     def __init__(self, folder: Path | str, manifest: dict, scenarios: Sequence[Scenario]):
         self.folder = Path(folder)
@@ -177,16 +219,27 @@ class ResultsFolder:
             raise BalanceEnvValueError(f"{p} is not a benchmark manifest (missing {missing}): use another --out")
         return old
 
-    def open(self, resume: bool) -> list[dict]:
-        """Check the folder against the manifest; the records already there (``resume``)."""
-        d, new = self.folder, self.manifest
-        base = d
+    def _check_base(self) -> None:
+        d = base = self.folder
         while not base.exists() and base != base.parent:
             base = base.parent
         if not base.is_dir():
             raise BalanceEnvFileError(f"{base} is not a folder: cannot hold results ({d})")
         if not os.access(base, os.W_OK):
             raise BalanceEnvFileError(f"{base} is not writable: cannot hold results ({d})")
+
+    def lock(self):
+        """A context manager holding the folder's lock (:func:`~balance_env.fileio.folder_lock`;
+        the folder is created, and removed again on release if nothing was written): take it
+        before :meth:`open` and hold it until the last write.  A folder another process
+        holds is a :class:`~balance_env.errors.BalanceEnvLockedError` naming its pid."""
+        self._check_base()
+        return folder_lock(self.folder, "results", hint="or use another --out")
+
+    def open(self, resume: bool) -> list[dict]:
+        """Check the folder against the manifest; the records already there (``resume``)."""
+        d, new = self.folder, self.manifest
+        self._check_base()
         if self.manifest_path.exists():
             old = self._read_manifest()
             if not resume:
@@ -239,10 +292,13 @@ class ResultsFolder:
                 f.truncate(self._keep)
         return open(self.episodes_path, "a", encoding="utf-8")
 
-    @staticmethod
-    def write_record(f: IO[str], rec: dict) -> None:
-        """One record as one line, flushed and fsync'ed."""
-        f.write(json.dumps(rec) + "\n")
+    def write_record(self, f: IO[str], rec: dict) -> None:
+        """One record as one line, with its :func:`record_digest` (in :data:`DIGEST_KEY`,
+        last), flushed and fsync'ed; ``rec`` itself is left as it is."""
+        text = json.dumps({k: v for k, v in rec.items() if k != DIGEST_KEY})
+        body = json.loads(text)  # the digest of what a reader will parse (a tuple is a list there, ...)
+        line = json.dumps({**body, DIGEST_KEY: record_digest(body, self.manifest["scenario_hash"])})
+        f.write(line + "\n")
         f.flush()
         os.fsync(f.fileno())
 
