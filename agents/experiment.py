@@ -5,6 +5,17 @@ Nothing is written into the run folder before :meth:`Experiment.setup` has check
 resume loads (model, VecNormalize statistics, replay buffer) against the env; the caller
 writes ``config.yml`` after ``setup``.  Ctrl-C or SIGTERM during :meth:`Experiment.learn`
 stops at the next env step and saves (status ``interrupted``).
+
+**What a resume unpickles.**  Continuing training needs what only SB3's own loader
+restores: the optimiser state, the step and update counters, the episode-info buffers,
+the schedules, SAC's entropy coefficient (and its replay buffer, a pickle by SB3's
+format).  So ``--resume`` loads the checkpoint with ``PPO.load`` / ``SAC.load``, which
+unpickles the objects stored in the zip: resume only run folders you wrote (or trust).
+The VecNormalize statistics, which need no pickle, are read from the ``.npz`` saved beside
+the ``.pkl`` (a run saved before the ``.npz`` existed: its ``.pkl`` through the restricted
+unpickler of :mod:`balance_env.agents.safeload`) and restored into a fresh
+``VecNormalize``, exactly as ``VecNormalize.load`` would.  Scoring an agent never needs
+any of this (:func:`balance_env.agents.load_agent` unpickles nothing).
 """
 
 from __future__ import annotations
@@ -26,11 +37,13 @@ from .files import (
     atomic_write_text,
     dump_yaml,
     find_companion,
+    find_vecnormalize,
     save_model_atomic,
     save_replay_buffer_atomic,
     save_vecnormalize_atomic,
 )
 from .models import build_model, get_algo_class
+from .safeload import read_obs_normalization
 
 __all__ = ["Experiment"]
 
@@ -52,14 +65,15 @@ class Experiment:
         self.callbacks: list = []
         self.notes: list[str] = []
         self.start_timesteps = 0
+        self._stats = None  # a resume's VecNormalize statistics (safeload.ObsNormalization)
         self.log_interval = 1 if cfg.algo == "ppo" else 4
 
     # ------------------------------------------------------------------ set up
     def _check_resume(self) -> None:
         """Load what a resume needs once, without touching the run folder, and compare
-        it with the env: a failed resume leaves the folder as it was."""
-        from stable_baselines3.common.vec_env import VecNormalize
-
+        it with the env: a failed resume leaves the folder as it was.  The model is
+        loaded with SB3's full loader (the run folder is the user's own: see the module
+        docstring)."""
         cfg, resume = self.cfg, self.resume
         probe = gym.make(cfg.env_id, action_mode=cfg.action_mode, **cfg.env_kwargs)
         spaces = {"observation_space": probe.observation_space, "action_space": probe.action_space}
@@ -75,15 +89,14 @@ class Experiment:
                 raise ConfigError(f"{resume}: the model's {what} has shape {getattr(model, what).shape}, the "
                                   f"run's env ({cfg.env_id}, {cfg.action_mode}) has {space.shape}")
         if cfg.normalize() is not None:
-            pkl, tried = find_companion(resume, "vecnormalize")
+            pkl, tried = find_vecnormalize(resume)
             if pkl is None:
                 raise ConfigError(f"no VecNormalize statistics for {resume}; tried {', '.join(str(c) for c in tried)}")
             try:
-                with open(pkl, "rb") as f:
-                    vn = pickle.load(f)
+                self._stats = read_obs_normalization(pkl)
             except Exception as exc:
                 raise ConfigError(f"{pkl} is not a valid VecNormalize statistics file ({exc})") from exc
-            if not isinstance(vn, VecNormalize) or vn.observation_space.shape != spaces["observation_space"].shape:
+            if self._stats.shape != spaces["observation_space"].shape:
                 raise ConfigError(f"{pkl} holds no VecNormalize statistics for observations of shape "
                                   f"{spaces['observation_space'].shape}")
         if cfg.algo == "sac":
@@ -113,6 +126,7 @@ class Experiment:
         )
 
         cfg, out, resume = self.cfg, self.out, self.resume
+        self._stats = None
         limit_threads(1)
         tr = cfg.training
         torch.set_num_threads(int(tr.torch_threads))
@@ -133,11 +147,9 @@ class Experiment:
         try:
             if resume is not None:
                 if norm is not None:
-                    pkl, _ = find_companion(resume, "vecnormalize")
-                    venv = self.venv = VecNormalize.load(str(pkl), venv)
-                    venv.training = True
+                    venv = self.venv = self._stats.vecnormalize(venv, training=True)
                     venv.norm_reward = bool(norm["norm_reward"])
-                    notes.append(f"VecNormalize statistics from {pkl}")
+                    notes.append(f"VecNormalize statistics from {self._stats.source}")
                 model = get_algo_class(algo).load(resume, env=venv, device=tr.device, print_system_info=False)
                 if algo == "sac":
                     rb, tried = find_companion(resume, "replay_buffer")

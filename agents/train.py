@@ -6,7 +6,11 @@ weights, gains_weights, residual) or replaces it (joint_residual).  Hyperparamet
 from hyperparams/<algo>.yml (entry "<env id>-<action mode>"; for the default mode,
 residual, the bare "<env id>" entry that rl-zoo3 reads too); everything used is written
 to RUN/config.yml, so a run is rerun with ``--config RUN/config.yml`` and continued with
-``--resume RUN/checkpoints/rl_model_<N>_steps.zip`` (or RUN/final_model.zip).
+``--resume RUN/checkpoints/rl_model_<N>_steps.zip`` (or RUN/final_model.zip).  A resume
+loads the checkpoint with SB3's full loader (the optimiser state and counters need it),
+which unpickles objects stored in the zip: resume only run folders you wrote or trust
+(the VecNormalize statistics are read from their ``.npz``, without pickle; see
+:mod:`balance_env.agents.experiment`).
 
 Examples:
   balance-train --algo ppo --action-mode residual
@@ -131,7 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--resume", default=None, metavar="CHECKPOINT.zip|SWEEP",
                    help="continue a run from a checkpoint (or final/best model) in its run folder: step counter, "
                         "optimiser state and VecNormalize statistics continue (SAC: replay buffer if saved); a "
-                        "sweep folder (with sweep.yml): skip the finished seeds, continue the others")
+                        "sweep folder (with sweep.yml): skip the finished seeds, continue the others. The "
+                        "checkpoint is loaded with SB3's full loader, which unpickles it: resume only your own "
+                        "(or trusted) runs")
     g.add_argument("--allow-version-change", action="store_true",
                    help="let --resume continue a run recorded with other versions of mujoco, numpy, numba, "
                         "scipy, torch, SB3 or gymnasium (refused by default: the numbers would mix releases)")
