@@ -446,6 +446,10 @@ def build_parser() -> argparse.ArgumentParser:
                          f"rl-baselines3-zoo): one of {', '.join(ACTION_MODES)}")
     ap.add_argument("--agent-env-kwargs", default=None, metavar="JSON",
                     help="BalanceEnv arguments of such agents, a JSON object (e.g. '{\"residual_scale\": 5e-5}')")
+    ap.add_argument("--trust-agent", action="store_true",
+                    help="load agents with SB3's full loader, which unpickles objects from the agent's files and so "
+                         "runs any code they carry; only for files you made or trust (default: the safe loader, "
+                         "balance_env.agents.safeload, which unpickles nothing from a model.zip)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     return ap
@@ -510,12 +514,19 @@ def _draws(args) -> list[int] | None:
     return draws
 
 
+#: The environment variable the agents' loader reads (``balance_env.agents.safeload.TRUST_ENV``).
+_TRUST_ENV = "BALANCE_ENV_TRUST_AGENT"
+
+
 def main(argv=None) -> int:
     """The command line; returns the exit status (2: bad input, 130: interrupted)."""
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:  # started in the background: Ctrl-C/kill -INT must work
         signal.signal(signal.SIGINT, signal.default_int_handler)
     ap = build_parser()
     args = ap.parse_args(argv)
+    before = os.environ.get(_TRUST_ENV)
+    if args.trust_agent:  # read by balance_env.agents.safeload.trusted(), in this process and its workers
+        os.environ[_TRUST_ENV] = "1"
     try:
         draws = _draws(args)
         suites, per_suite, agent_options = _prepare(args)
@@ -532,6 +543,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: the episodes written so far are kept; rerun with --resume to continue", file=sys.stderr)
         return 130
+    finally:
+        if args.trust_agent:  # main() called in-process leaves the caller's environment as it was
+            if before is None:
+                os.environ.pop(_TRUST_ENV, None)
+            else:
+                os.environ[_TRUST_ENV] = before
     return 0
 
 
