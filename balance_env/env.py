@@ -43,33 +43,38 @@ every reset, since the world is drawn per episode), ``env.dt`` is the control pe
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import inspect
 import math
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+from gymnasium.wrappers import TimeLimit as _TimeLimit
 
 from .actions import ACTION_MODES, ActionMode, make_action_mode
 from .controllers import CONTROLLERS, Controller, OffsetFilter, make_controller
-from .errors import BalanceEnvRuntimeError, BalanceEnvTypeError, BalanceEnvValueError
-from .observations import OBS_CLIP, OBSERVATION_SCALES, ObservationLayout
+from .errors import BalanceEnvError, BalanceEnvRuntimeError, BalanceEnvTypeError, BalanceEnvValueError, did_you_mean
+from .observations import OBS_CLIP, OBSERVATION_EXTRAS, OBSERVATION_SCALES, ObservationLayout
 from .options import finite_vector, positive_int, real
 from .pattern import Pattern
 from .patterns import PATTERNS, named_pattern
 from .pushes import PushConfig, PushGenerator, PushRecord, scripted_push
-from .randomization import WorldMixture, training_world
+from .randomization import TRAINING_WORLDS, WorldMixture, training_world
 from .render import EnvRenderer
 from .rewards import REWARD_TERMS, Reward
 from .robot import RobotSpec, hoap1
 from .rollout import Rollout
-from .sensing import Sensor, make_sensor
+from .sensing import SENSING_MODES, SensingConfig, Sensor, make_sensor
 from .sensors import Measurement
 from .sim import Simulation
-from .world import WorldConfig, WorldSample, build_model, noisy_measurement
+from .world import CONTACT_MODES, WorldConfig, WorldSample, build_model, noisy_measurement
 
-__all__ = ["ENV_VERSION", "BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES"]
+__all__ = ["ENV_VERSION", "BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES",
+           "fit_time_limit"]
 
 ENV_VERSION = 2
 """The registered ids' version (``HOAP1Stand-v2``): 1 = issue 12's physical world options;
@@ -79,6 +84,64 @@ contact, estimated COG) and the observation extras."""
 _TICK = 0.001
 _RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
 _OFFSET_MODES = ("joint_offset", "residual_joint_offset", "joint_residual")
+
+
+def _names(value) -> list:
+    """The names an enumerated argument gives: a string is one name, a dict its keys, any
+    other iterable its items (nothing for anything else)."""
+    if isinstance(value, str):
+        return [value]
+    if isinstance(value, dict):
+        return list(value)
+    try:
+        return list(value)
+    except TypeError:
+        return []
+
+
+def _hint(given, choices: Iterable[str]) -> str:
+    """``"; did you mean 'X'?"`` for the first name of ``given`` that is not one of
+    ``choices`` and is close to one (:func:`balance_env.errors.did_you_mean`), else ``""``."""
+    choices = list(choices)
+    for name in _names(given):
+        if isinstance(name, str) and name not in choices:
+            hint = did_you_mean(name, choices)
+            if hint:
+                return hint
+    return ""
+
+
+@contextlib.contextmanager
+def _suggesting(given, choices: Iterable[str], *more: tuple) -> Iterator[None]:
+    """Re-raise a :class:`BalanceEnvError` about an unknown name with "did you mean ..."
+    appended (same class, the original as its cause), when one of ``given`` is close to
+    one of ``choices``; ``more``: further ``(given, choices)`` pairs, tried in turn."""
+    try:
+        yield
+    except BalanceEnvError as exc:
+        hint = next((h for g, c in ((given, choices), *more) if (h := _hint(g, c))), "")
+        if not hint or len(exc.args) != 1 or not isinstance(exc.args[0], str):
+            raise
+        raise type(exc)(f"{exc.args[0]}{hint}") from exc
+
+
+def _world_names(world) -> tuple:
+    """The ``(given, choices)`` pairs of a world given as a dict: its keys, its contact, its
+    sensing mode (a mixture's components are left to their own messages)."""
+    if not isinstance(world, dict) or "components" in world:
+        return ()
+    sensing = world.get("sensing")
+    return ((list(world), [f.name for f in dataclasses.fields(WorldConfig)]),
+            (world.get("contact", ()), CONTACT_MODES),
+            (sensing.get("mode", ()) if isinstance(sensing, dict) else (), SENSING_MODES),
+            (list(sensing) if isinstance(sensing, dict) else (), [f.name for f in dataclasses.fields(SensingConfig)]))
+
+
+def _push_names(pushes) -> tuple:
+    """The ``(given, choices)`` pairs of pushes given as a dict: its keys and its unit."""
+    if not isinstance(pushes, dict):
+        return ()
+    return ((list(pushes), [f.name for f in dataclasses.fields(PushConfig)]), (pushes.get("unit", ()), ("Ns", "jcap")))
 
 
 class BalanceEnv(gym.Env):
@@ -91,9 +154,11 @@ class BalanceEnv(gym.Env):
         controller: a balancer controller name (:data:`balance_env.controllers.CONTROLLERS`)
             for the balancer modes; ``joint_residual`` always uses ``open_loop``.
         control_period: seconds between agent actions (a multiple of the 1 ms tick).
-        episode_duration: seconds until truncation, at least one control period (the
-            registered ids also set ``max_episode_steps``); default: the pattern's
-            length plus 1 s for walking, 10 s for standing.
+        episode_duration: seconds until truncation, at least one control period; default:
+            the pattern's length plus 1 s for walking, 10 s for standing.  The env
+            truncates the episode itself; ``gym.make`` of a registered id extends the
+            id's ``TimeLimit`` (``max_episode_steps``) to an episode longer than it
+            (:func:`fit_time_limit`), so that ``episode_duration=15.0`` is 15 s.
         pushes: ``None`` (no random pushes), a :class:`PushConfig` or a dict of one.
         world: a :class:`WorldConfig` or a dict of its fields (default: the nominal world,
             oracle sensing, no noise; the ``-v2`` ids register
@@ -146,7 +211,8 @@ class BalanceEnv(gym.Env):
     ):
         if unknown:
             allowed = [p for p in inspect.signature(BalanceEnv.__init__).parameters if p not in ("self", "unknown")]
-            raise BalanceEnvTypeError(f"unknown BalanceEnv argument(s) {sorted(unknown)}; allowed: {allowed}")
+            raise BalanceEnvTypeError(f"unknown BalanceEnv argument(s) {sorted(unknown)}; allowed: {allowed}"
+                                      f"{_hint(sorted(unknown), allowed)}")
         robot = hoap1() if robot is None else robot
         if not isinstance(robot, RobotSpec):
             raise BalanceEnvTypeError(f"robot must be a RobotSpec, got {type(robot).__name__}")
@@ -154,10 +220,11 @@ class BalanceEnv(gym.Env):
             raise BalanceEnvValueError(f"robot {robot.name!r} must have two feet with sole sites, "
                                        f"got feet={robot.feet!r}")
         self.spec_robot = robot
-        self.action = make_action_mode(action_mode, robot.n_joints, gain_range=gain_range,
-                                       weight_range=weight_range, residual_scale=residual_scale,
-                                       joint_residual_scale=joint_residual_scale,
-                                       joint_offset_scale=joint_offset_scale)
+        with _suggesting(action_mode, ACTION_MODES):
+            self.action = make_action_mode(action_mode, robot.n_joints, gain_range=gain_range,
+                                           weight_range=weight_range, residual_scale=residual_scale,
+                                           joint_residual_scale=joint_residual_scale,
+                                           joint_offset_scale=joint_offset_scale)
         self.action_mode = action_mode
         self.pattern_name, self.pattern = self._pattern_of(robot, pattern)
         if self.pattern.theta.shape[1] != robot.n_joints:
@@ -177,17 +244,23 @@ class BalanceEnv(gym.Env):
         episode_duration = real(episode_duration, "episode_duration", lo=self.control_period, unit="s "
                                 f"(at least one control period, {self.control_period:g} s)")
         self.episode_steps = int(round(episode_duration / self.control_period))
-        self.push_config = PushConfig.coerce(pushes)
-        self.world: WorldConfig | WorldMixture = self._world_of(world)
+        with _suggesting((), (), *_push_names(pushes)):
+            self.push_config = PushConfig.coerce(pushes)
+        with _suggesting(world if isinstance(world, str) else (), TRAINING_WORLDS, *_world_names(world)):
+            self.world: WorldConfig | WorldMixture = self._world_of(world)
         self._world_cfg: WorldConfig = self.world if isinstance(self.world, WorldConfig) else self.world.components[0]
-        self.reward = Reward(robot, reward_weights)
-        self.layout = ObservationLayout(robot, observation_extras, self.action.space.shape[0])
+        with _suggesting(reward_weights if isinstance(reward_weights, dict) else (), REWARD_TERMS):
+            self.reward = Reward(robot, reward_weights)
+        with _suggesting(() if isinstance(observation_extras, str) and observation_extras == "all"
+                         else observation_extras, OBSERVATION_EXTRAS):
+            self.layout = ObservationLayout(robot, observation_extras, self.action.space.shape[0])
         self.observation_extras = self.layout.extras
         self._last_action = np.zeros(self.action.space.shape[0])
         self.observation_structure: dict[str, slice] = self.layout.structure
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise BalanceEnvValueError(f"unknown render_mode {render_mode!r}; "
-                                       f"allowed: {self.metadata['render_modes']}")
+                                       f"allowed: {self.metadata['render_modes']}"
+                                       f"{_hint(render_mode, self.metadata['render_modes'])}")
         self.render_mode = render_mode
         self.width, self.height = positive_int(width, "width"), positive_int(height, "height")
         # checks the size against the model's offscreen buffer, and for "human" the display, now
@@ -215,7 +288,7 @@ class BalanceEnv(gym.Env):
         if isinstance(pattern, str):
             if pattern not in PATTERNS:
                 raise BalanceEnvValueError(f"unknown pattern {pattern!r}; allowed: {', '.join(PATTERNS)} "
-                                           f"or a Pattern")
+                                           f"or a Pattern{_hint(pattern, PATTERNS)}")
             return pattern, named_pattern(robot, pattern)
         if isinstance(pattern, Pattern):
             return "custom", pattern
@@ -240,7 +313,7 @@ class BalanceEnv(gym.Env):
         balancers = [c for c in CONTROLLERS if c != "open_loop"]
         if not isinstance(controller, str) or controller not in balancers:
             raise BalanceEnvValueError(f"unknown controller {controller!r} for action_mode {action.name!r}; "
-                                       f"allowed: {', '.join(balancers)}")
+                                       f"allowed: {', '.join(balancers)}{_hint(controller, balancers)}")
         return controller
 
     @staticmethod
@@ -327,7 +400,8 @@ class BalanceEnv(gym.Env):
             raise BalanceEnvTypeError(f"reset options must be a dict, got {type(options).__name__}")
         bad = set(options) - set(_RESET_OPTIONS)
         if bad:
-            raise BalanceEnvValueError(f"unknown reset option(s) {sorted(bad)}; allowed: {sorted(_RESET_OPTIONS)}")
+            raise BalanceEnvValueError(f"unknown reset option(s) {sorted(bad)}; allowed: {sorted(_RESET_OPTIONS)}"
+                                       f"{_hint(sorted(bad), _RESET_OPTIONS)}")
         out = dict(options)
         if "world" in out:
             if "mass_factors" in out or "trunk_com_offset" in out:
@@ -459,3 +533,23 @@ class BalanceEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+# ---------------------------------------------------------------------- gym.make hook
+def fit_time_limit(env: gym.Env, registered: int) -> gym.Env:
+    """``gym.make``'s hook for the registered ids (their ``additional_wrappers``): a
+    ``TimeLimit`` of the id's registered ``max_episode_steps`` (``registered``) that is
+    shorter than the episode the env was asked for (``episode_duration`` /
+    ``control_period``: :attr:`BalanceEnv.episode_steps`) is replaced by one of exactly
+    that episode, so that ``gym.make(id, episode_duration=15.0)`` is not cut at the id's
+    10 s.  Anything else is returned as it is (and so every episode that fits the
+    registered limit, the default ones included, is unchanged): no ``TimeLimit``
+    (``max_episode_steps=-1``), a limit given to ``gym.make`` other than the registered
+    one, an episode that fits.  No wrapper is added: ``env.spec.max_episode_steps`` is
+    the limit in force, and ``gym.make(env.spec)`` makes the same env again."""
+    if not isinstance(env, _TimeLimit):  # the hook runs right above gym.make's TimeLimit, if there is one
+        return env
+    steps = getattr(env.unwrapped, "episode_steps", None)
+    if env._max_episode_steps != registered or not isinstance(steps, int) or steps <= registered:
+        return env
+    return type(env)(env.env, steps)  # its class: rl_zoo3 patches gymnasium's TimeLimit

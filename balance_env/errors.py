@@ -51,3 +51,30 @@ class BalanceEnvLockedError(BalanceEnvError, RuntimeError):
     def __init__(self, message: str, path=None, pid: int | None = None):
         super().__init__(message)
         self.path, self.pid = path, pid
+
+
+__all__ += ["did_you_mean"]
+
+
+def did_you_mean(word, choices, cutoff: float = 0.6) -> str:
+    """The end of an "unknown name" message: ``"; did you mean 'residual'?"`` for the
+    name of ``choices`` closest to ``word`` (:func:`difflib.get_close_matches`, case
+    ignored, ``cutoff`` its similarity threshold), or ``""`` when none is close or
+    ``word`` is not a string.
+
+    A choice whose last part (after a ``/`` or ``:``) is ``word`` itself comes first:
+    ``HOAP1Stand-v2`` (no namespace) suggests ``balance_env/HOAP1Stand-v2`` and
+    ``stand_residual_ppo`` (no algorithm) ``ppo:stand_residual_ppo``."""
+    import difflib
+    import re
+
+    if not isinstance(word, str) or not word.strip():
+        return ""
+    by_lower: dict[str, str] = {}
+    for c in choices:
+        if isinstance(c, str) and c != word:
+            by_lower.setdefault(c.lower(), c)
+    key = word.strip().lower()
+    tail = [c for low, c in by_lower.items() if re.split(r"[/:]", low)[-1] == key and low != key]
+    found = tail[:1] or [by_lower[m] for m in difflib.get_close_matches(key, list(by_lower), n=1, cutoff=cutoff)]
+    return f"; did you mean {found[0]!r}?" if found else ""

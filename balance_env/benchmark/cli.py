@@ -81,11 +81,19 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from ..env import ACTION_MODES
-from ..errors import BalanceEnvError, BalanceEnvValueError
+from ..errors import BalanceEnvError, BalanceEnvValueError, did_you_mean
 from ..fileio import atomic_write, folder_lock
 from ..plots import plot_envelope, plot_fall_rates
 from .report import comparison_table, pooled_comparison_table, pooled_report, report
-from .runner import agent_fingerprint, bundled_controllers, check_controller, envelope_search, is_agent, run_episode
+from .runner import (
+    agent_fingerprint,
+    bundled_controllers,
+    check_controller,
+    controller_names,
+    envelope_search,
+    is_agent,
+    run_episode,
+)
 from .stats import DEFAULT_REFERENCE, summarize, summarize_draws
 from .store import ResultsFolder, make_manifest, read_records
 from .suites import DISCRIMINATING_SUITES, DRAW_SPLITS, SUITES, Scenario, make_suite, scenario_hash
@@ -93,6 +101,7 @@ from .suites import DISCRIMINATING_SUITES, DRAW_SPLITS, SUITES, Scenario, make_s
 __all__ = [
     "DEFAULT_SUITES", "DEFAULT_ANALYTIC", "AGENT_SUITES", "DEFAULT_AGENTS", "DEFAULT_EPISODES", "default_episodes",
     "default_controllers", "main", "build_parser", "run_suites", "run_draws", "parse_suite_seeds", "draw_folder",
+    "prog_name",
 ]
 
 DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
@@ -192,7 +201,8 @@ def _split(text: str, what: str) -> list[str]:
 
 def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict:
     if action_mode is not None and action_mode not in ACTION_MODES:
-        raise BalanceEnvValueError(f"--agent-action-mode {action_mode!r}; allowed: {', '.join(ACTION_MODES)}")
+        raise BalanceEnvValueError(f"--agent-action-mode {action_mode!r}; allowed: {', '.join(ACTION_MODES)}"
+                                   f"{did_you_mean(action_mode, ACTION_MODES)}")
     env_kwargs = None
     if env_kwargs_json is not None:
         try:
@@ -316,7 +326,8 @@ def parse_suite_seeds(text: str) -> list[int]:
             raise BalanceEnvValueError(f"--suite-seeds {text!r}: {item} is negative; suite seeds are integers >= 0")
         else:
             raise BalanceEnvValueError(f"--suite-seeds {text!r}: {item!r} is not a non-negative integer (nor one of "
-                                       f"{', '.join(DRAW_SPLITS)}); expected e.g. 100,101,102")
+                                       f"{', '.join(DRAW_SPLITS)}); expected e.g. 100,101,102"
+                                       f"{did_you_mean(item, DRAW_SPLITS)}")
         for v in values:
             if v in out:
                 raise BalanceEnvValueError(f"--suite-seeds {text!r}: suite seed {v} is given twice: its draw would be "
@@ -407,8 +418,18 @@ def _run_draws(suites: list[str], controllers: dict[str, list[str]], n_of: dict[
     return results
 
 
+def prog_name(command: str = "balance-evaluate", argv0: str | None = None) -> str:
+    """The program name of usage and error lines: the script's file name when run as one
+    (``python evaluate.py``: ``evaluate.py``), else ``command`` (the console script
+    ``balance-evaluate``, ``python -m balance_env.benchmark.cli``, :func:`main` called
+    from Python)."""
+    argv0 = (sys.argv[0] if sys.argv else "") if argv0 is None else argv0
+    name = os.path.basename(argv0 or "")
+    return name if name.endswith(".py") and name not in ("cli.py", "__main__.py") else command
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__,
+    ap = argparse.ArgumentParser(prog=prog_name(), description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--suite", default=DEFAULT_SUITES, help=f"comma-separated suites (default {DEFAULT_SUITES})")
     ap.add_argument("--controllers", default=None,
@@ -450,7 +471,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="load agents with SB3's full loader, which unpickles objects from the agent's files and so "
                          "runs any code they carry; only for files you made or trust (default: the safe loader, "
                          "balance_env.agents.safeload, which unpickles nothing from a model.zip)")
-    ap.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    ap.add_argument("--no-plots", action="store_true",
+                    help="skip the PNG plots (skipped anyway, with a note, where matplotlib is not installed: "
+                         "pip install 'balance_env[plots]')")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     return ap
 
@@ -459,7 +482,7 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
     suites = _split(args.suite, "suite")
     for s in suites:
         if s not in SUITES:
-            raise BalanceEnvValueError(f"unknown suite {s!r}; suites are: {', '.join(SUITES)}")
+            raise BalanceEnvValueError(f"unknown suite {s!r}; suites are: {', '.join(SUITES)}{did_you_mean(s, SUITES)}")
     if args.episodes is not None and args.episodes < 1:
         raise BalanceEnvValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.workers < 1:
@@ -482,19 +505,49 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
                 named += [c for c in bundled_controllers(su) if c not in per_suite[su] and c not in named]
             per_suite[su] = [*per_suite[su], *named]
     for c in dict.fromkeys(c for cs in per_suite.values() for c in cs):
-        check_controller(c, agent_options["action_mode"])
+        _check_controller(c, agent_options["action_mode"], extra=args.add_controllers is not None)
     if args.reference != DEFAULT_REFERENCE and not any(args.reference in cs for cs in per_suite.values()):
+        given = list(dict.fromkeys(c for cs in per_suite.values() for c in cs))
         raise BalanceEnvValueError(f"--reference {args.reference!r} is not among the controllers "
-                                   f"({', '.join(dict.fromkeys(c for cs in per_suite.values() for c in cs))})")
+                                   f"({', '.join(given)}){did_you_mean(args.reference, given)}")
     if any(v is not None for v in agent_options.values()) and not any(
             is_agent(c) for cs in per_suite.values() for c in cs):
         raise BalanceEnvValueError("--agent-action-mode/--agent-env-kwargs apply to agents, but no ALGO:PATH "
                                    "controller is given")
     if args.backend == "ray" and importlib.util.find_spec("ray") is None:
         raise BalanceEnvValueError("--backend ray needs Ray: pip install 'balance_env[ray]'")
-    if not args.no_plots and importlib.util.find_spec("matplotlib") is None:
-        raise BalanceEnvValueError("the plots need matplotlib (pip install 'balance_env[plots]'), or pass --no-plots")
     return suites, per_suite, agent_options
+
+
+def _check_controller(name: str, action_mode: str | None, extra: bool = False) -> None:
+    """:func:`~balance_env.benchmark.runner.check_controller`, its error about an unknown
+    name or a missing agent file ending in "did you mean ..." when a known name is close:
+    a named controller, a bundled agent (``ALGO:NAME``; not for a path), and with
+    ``extra`` (``--add-controllers``) the word ``bundled``."""
+    try:
+        check_controller(name, action_mode)
+    except BalanceEnvError as exc:
+        if not isinstance(name, str) or len(exc.args) != 1 or not isinstance(exc.args[0], str):
+            raise
+        target = name.partition(":")[2] if is_agent(name) else name
+        if "/" in target or "\\" in target or target.endswith(".zip"):  # a path: no guessing
+            raise
+        known = [*controller_names(), *([BUNDLED] if extra else [])]
+        with contextlib.suppress(Exception):  # bundled agents need the rl extra
+            known += bundled_controllers()
+        hint = did_you_mean(name, known)
+        if not hint:
+            raise
+        raise type(exc)(f"{exc.args[0]}{hint}") from exc
+
+
+def _plots_available(prog: str) -> bool:
+    """Whether matplotlib can be imported; if not, a one-line note says the PNG plots are skipped."""
+    if importlib.util.find_spec("matplotlib") is not None:
+        return True
+    print(f"{prog}: note: matplotlib is not installed, so the PNG plots are skipped (pip install "
+          "'balance_env[plots]' for them; --no-plots silences this note)", file=sys.stderr, flush=True)
+    return False
 
 
 def _draws(args) -> list[int] | None:
@@ -531,12 +584,13 @@ def main(argv=None) -> int:
         draws = _draws(args)
         suites, per_suite, agent_options = _prepare(args)
         episodes = args.episodes if args.episodes is not None else {s: default_episodes(s) for s in suites}
+        plots = not args.no_plots and _plots_available(ap.prog)
         if draws is None:
             run_suites(suites, per_suite, episodes, 0 if args.seed is None else args.seed, args.out, args.workers,
-                       args.resume, args.backend, not args.no_plots, not args.quiet, agent_options, args.reference)
+                       args.resume, args.backend, plots, not args.quiet, agent_options, args.reference)
         else:
             run_draws(suites, per_suite, episodes, draws, args.out, args.workers, args.resume, args.backend,
-                      not args.no_plots, not args.quiet, agent_options, args.reference)
+                      plots, not args.quiet, agent_options, args.reference)
     except BalanceEnvError as exc:
         print(f"{ap.prog}: error: {exc}", file=sys.stderr)
         return 2
