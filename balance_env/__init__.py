@@ -41,7 +41,7 @@ Layout (the method's block diagram, bottom to top):
 Errors raised on purpose derive from :class:`balance_env.errors.BalanceEnvError`.
 """
 
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import WrapperSpec, register, registry
 
 from .balancer import Balancer, BalancerConfig
 from .controllers import CONTROLLERS, Controller, OpenLoop, make_controller
@@ -80,10 +80,21 @@ _STAND = {"pattern": "stand", "pushes": {"magnitude": (0.25, 1.0), "unit": "jcap
 _WALK = {"pattern": "walk", "pushes": {"magnitude": (0.1, 0.4), "unit": "jcap", "interval": (1.0, 2.0)}}
 _CURRENT = {"world": REALISTIC_WORLD, "observation_extras": "all"}
 
+
+
+def _register(env_id: str, kwargs: dict, max_episode_steps: int) -> None:
+    """Register ``env_id`` (unless it is already) with gym.make's hook
+    :func:`balance_env.env.fit_time_limit`: ``max_episode_steps`` is the TimeLimit of the
+    default episode, extended by the hook to a longer ``episode_duration`` (or a shorter
+    ``control_period``) that the kwargs of ``gym.make`` ask for."""
+    if env_id not in registry:
+        hook = WrapperSpec("FitTimeLimit", "balance_env.env:fit_time_limit", {"registered": max_episode_steps})
+        register(id=env_id, entry_point="balance_env.env:BalanceEnv", max_episode_steps=max_episode_steps,
+                 kwargs=kwargs, additional_wrappers=(hook,))
+
+
 for _id, _kwargs in ((STAND_ID, {**_STAND, **_CURRENT}), (STAND_ID_V1, _STAND), (STAND_ID_V0, _STAND)):
-    if _id not in registry:
-        register(id=_id, entry_point="balance_env.env:BalanceEnv", max_episode_steps=1000, kwargs=_kwargs)
+    _register(_id, _kwargs, 1000)  # 10 s of 10 ms steps
 for _id, _kwargs in ((WALK_ID, {**_WALK, **_CURRENT}), (WALK_ID_V1, _WALK), (WALK_ID_V0, _WALK)):
-    if _id not in registry:
-        # max_episode_steps is a bound: the env itself truncates at the walk's end + 1 s (1036 steps)
-        register(id=_id, entry_point="balance_env.env:BalanceEnv", max_episode_steps=1100, kwargs=_kwargs)
+    # max_episode_steps is a bound: the env itself truncates at the walk's end + 1 s (1036 steps)
+    _register(_id, _kwargs, 1100)

@@ -1,9 +1,10 @@
 """A fresh, non-editable install works from another directory (issue 11, acceptance).
 
-A clone of this repository (its committed HEAD) is pip-installed with the ``rl`` and
-``plots`` extras (the agents; evaluate's PNG plots) into a new venv (no
+A clone of this repository (its committed HEAD) is pip-installed with the ``rl`` extra
+(the agents, as the README's ``pip install '.[rl]'``; no matplotlib) into a new venv (no
 ``--system-site-packages``: a missing dependency must show), and from an unrelated
-folder: ``gym.make`` of both ids, ``balance-evaluate --suite stand-levels --episodes 1``,
+folder: ``gym.make`` of both ids, ``balance-evaluate --suite stand-levels --episodes 1``
+(it scores the bundled agents and, without matplotlib, skips the plots with a note),
 ``balance-train --timesteps 2048``, and loading every bundled agent.
 
 pip may reuse the machine's cache and the CPU torch wheel on disk (it is installed first,
@@ -82,13 +83,20 @@ def test_fresh_non_editable_install_works_elsewhere(tmp_path):
     py, bin_ = venv / "bin" / "python", venv / "bin"
     env["PATH"] = f"{bin_}{os.pathsep}{env.get('PATH', '')}"
     _run([py, "-m", "pip", "install", "-q", f"torch=={torch.__version__.split('+')[0]}"], tmp_path, env)
-    _run([py, "-m", "pip", "install", "-q", f"{clone}[rl,plots]"], tmp_path, env)
+    _run([py, "-m", "pip", "install", "-q", f"{clone}[rl]"], tmp_path, env)
     shutil.rmtree(clone)  # nothing may still point into the source tree
     elsewhere.mkdir()
     assert "envs ok" in _run([py, "-c", CHECK_ENVS], elsewhere, env).stdout
-    _run([bin_ / "balance-evaluate", "--suite", "stand-levels", "--episodes", "1", "--out", elsewhere / "results"],
-         elsewhere, env)
+    proc = _run([bin_ / "balance-evaluate", "--suite", "stand-levels", "--episodes", "1", "--out",
+                 elsewhere / "results"], elsewhere, env)
     assert any((elsewhere / "results").rglob("*"))
+    has_matplotlib = _run([py, "-c", "import importlib.util as u; print(u.find_spec('matplotlib') is not None)"],
+                          elsewhere, env).stdout.strip() == "True"
+    if not has_matplotlib:  # [rl] scores agents without [plots]: the PNGs are skipped with one note
+        assert proc.stderr.count("balance-evaluate: note: matplotlib is not installed") == 1, proc.stderr
+        assert not list((elsewhere / "results").rglob("*.png"))
+    usage = _run([bin_ / "balance-evaluate", "--help"], elsewhere, env).stdout
+    assert usage.startswith("usage: balance-evaluate "), usage[:200]
     _run([bin_ / "balance-train", "--timesteps", "2048", "--out", elsewhere / "run", "--no-progress", "--verbose", "0"],
          elsewhere, env)
     assert (elsewhere / "run" / "final_model.zip").is_file() and (elsewhere / "run" / "config.yml").is_file()
