@@ -105,6 +105,20 @@ class BalancerConfig:
             mode and pumps it until the stance sole rocks from edge to edge
             (docs/diagnosis.md §5).  ``x_kin`` is carried as the last tick's kinematic COG
             plus the displacement phase 2 realised (``J_G Δθ = Δx``).
+        tracking_tolerance: with the tracking filter on, the servos' tracking tolerance δ (m),
+            or 0 (off, every deviation fed back).  Per axis, the filtered deviation ``d̂`` is
+            fed back with the weight ``w = clip(|d̂|/δ − 1, 0, 1)``: ``x = x_kin + w d̂``, so
+            nothing within δ, all of it beyond 2δ, and a continuous blend between.  Why: in
+            the support-sole frame the sensed COG is a function of the measured joint
+            angles, so ``d̂`` is the COG effect of the servos' tracking error (plus, with
+            the oracle or a disturbed robot, what moved the robot).  Compliant servos sag
+            under the gait's load by about a millimetre, and the robot walks with that sag
+            (open loop does); fed back through the pendulum law, a gait-periodic error
+            corrected with the filter's lag, it tilts the stance sole onto an edge
+            (docs/diagnosis.md §6).  A push or a model error moves the COG by several
+            millimetres, beyond 2δ, and is fed back in full, as in the paper's law.  The
+            ZMP observer's offset, which carries the model error the sensing cannot see,
+            is not gated.
     """
 
     joints: str | Sequence[str] = "whole_body"
@@ -122,6 +136,7 @@ class BalancerConfig:
     vertical: str = "absolute"
     zmp_correction: float = 0.0
     tracking_filter: float = 0.0
+    tracking_tolerance: float = 0.0
 
 
 class BalancerRecord(NamedTuple):
@@ -176,7 +191,12 @@ class Balancer:
         real(config.damping_scale, "damping_scale", lo=0.0, lo_open=True)
         real(config.zmp_correction, "zmp_correction", lo=0.0, unit="s")
         real(config.tracking_filter, "tracking_filter", lo=0.0, unit="s")
+        real(config.tracking_tolerance, "tracking_tolerance", lo=0.0, unit="m")
+        if config.tracking_tolerance > 0 and not config.tracking_filter > 0:
+            raise BalanceEnvValueError(f"tracking_tolerance={config.tracking_tolerance} needs the tracking filter "
+                                       f"(tracking_filter > 0), got tracking_filter={config.tracking_filter}")
         self._tracking = config.tracking_filter > 0
+        self._tolerance = float(config.tracking_tolerance)
         self._kin = None  # the kinematic COG of ʳᵉᶠθ_i (tracking filter), None: to compute
         self._dev = None  # the filtered deviation of the sensed COG from it
         self.nominal_gains = config.gains or self._default_gains()
@@ -333,6 +353,8 @@ class Balancer:
             self._dev = dev
         else:
             self._dev = self._dev + (self._dt / self.config.tracking_filter) * (dev - self._dev)
+        if self._tolerance > 0.0:
+            return self._kin + _gate(self._dev, self._tolerance)
         return self._kin + self._dev
 
     def _offset(self, theta: np.ndarray, theta_offset: np.ndarray | None) -> np.ndarray:
@@ -363,6 +385,21 @@ class Balancer:
                 self.guarded = False
         elif margin < self.config.guard_margin:
             self.guarded = True
+
+
+@njit
+def _gate(d, tol):
+    """The tolerance gate ``clip(|d|/δ − 1, 0, 1) d`` per component (new array)."""
+    out = np.empty(d.shape[0])
+    for i in range(d.shape[0]):
+        w = abs(d[i]) / tol - 1.0
+        if w <= 0.0:
+            out[i] = 0.0
+        elif w >= 1.0:
+            out[i] = d[i]
+        else:
+            out[i] = w * d[i]
+    return out
 
 
 @njit

@@ -33,7 +33,12 @@ name                              what it is
 ``cog_jacobian_robust``           every fix of docs/diagnosis.md together: relative
                                   height, half the derivative gain, the ZMP observer and
                                   the tracking filter (``tracking_filter=0.25`` s); the
-                                  best analytic controller
+                                  best analytic controller on stiff servos
+``cog_jacobian_compliant``        ``cog_jacobian_robust`` plus the servo-tracking
+                                  tolerance (``tracking_tolerance=0.002`` m): phase 1
+                                  ignores the sensed COG's deviation from its own ʳᵉᶠθ
+                                  within 2 mm (the sag of compliant servos), feeds it in
+                                  full beyond 4 mm (docs/diagnosis.md §6)
 ================================  ======================================================
 """
 
@@ -84,6 +89,8 @@ CONTROLLERS: dict[str, BalancerConfig | None] = {
     "cog_jacobian_filtered": BalancerConfig(joints="whole_body", tracking_filter=0.5),
     "cog_jacobian_robust": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
                                           zmp_correction=1.0, tracking_filter=0.25),
+    "cog_jacobian_compliant": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
+                                             zmp_correction=1.0, tracking_filter=0.25, tracking_tolerance=0.002),
 }
 
 

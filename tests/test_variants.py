@@ -149,3 +149,46 @@ def test_soft_servo_walk_tracking_filter_keeps_the_stance_sole_flat(spec):
 def test_variant_options_are_checked(spec, field, value, match):
     with pytest.raises(BalanceEnvValueError, match=match):
         make_controller("cog_jacobian", spec, **{field: value})
+
+
+def test_tracking_tolerance_is_checked(spec):
+    with pytest.raises(BalanceEnvValueError, match="tracking_tolerance.*>= 0"):
+        make_controller("cog_jacobian_filtered", spec, tracking_tolerance=-0.001)
+    with pytest.raises(BalanceEnvValueError, match="tracking_tolerance=0.002 needs the tracking filter"):
+        make_controller("cog_jacobian", spec, tracking_tolerance=0.002)
+
+
+def test_tracking_tolerance_gate_by_hand():
+    """Nothing within δ, all beyond 2δ, ``(|d|/δ − 1) d`` between (δ = 2 mm)."""
+    from balance_env.balancer import _gate
+
+    d = np.array([0.0015, -0.002, 0.003, -0.0035, 0.004, -0.01])
+    np.testing.assert_array_equal(_gate(d, 0.002), [0.0, 0.0, 0.5 * 0.003, -0.75 * 0.0035, 0.004, -0.01])
+
+
+def test_compliant_is_robust_plus_the_tolerance(spec):
+    import dataclasses
+
+    assert CONTROLLERS["cog_jacobian_compliant"] == dataclasses.replace(CONTROLLERS["cog_jacobian_robust"],
+                                                                       tracking_tolerance=0.002)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("suite,seed,index,falls", [
+    # development draws (issue 23's split): soft servos, kp × 0.22: robust falls, open loop walks
+    ("walk-soft-servo", 3, 3, {"open_loop": False, "cog_jacobian_robust": True}),
+    # model error and a push: the pure method falls, as open loop does
+    ("walk-model-push", 1, 2, {"open_loop": True, "cog_jacobian": True}),
+])
+def test_compliant_walks_where_others_fall(suite, seed, index, falls):
+    """The benchmark's own episodes (estimated sensing, the scenario's world): the
+    tolerance removes robust's soft-servo loss and keeps its push recovery."""
+    from balance_env.benchmark.cli import default_episodes
+    from balance_env.benchmark.runner import run_episode
+    from balance_env.benchmark.suites import make_suite
+
+    sc = make_suite(suite, default_episodes(suite), seed)[index]
+    for name, fell in falls.items():
+        assert run_episode(name, sc)["fallen"] is fell, name
+    res = run_episode("cog_jacobian_compliant", sc)
+    assert not res["fallen"] and not res["sim_unstable"], res
