@@ -20,14 +20,21 @@ loop pattern.
 from __future__ import annotations
 
 import csv
+import json
 import re
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+import yaml
+
+import balance_env  # noqa: F401  (registers the ids)
+from balance_env.controllers import controller_config
 
 from .config import ConfigError, RunConfig
-from .files import CONFIG_NAME
-from .sweep import SWEEP_NAME
+from .envs import make_vec_env
+from .files import CONFIG_NAME, SWEEP_NAME, find_companion
+from .models import get_algo_class
 
 __all__ = ["progress_segments", "read_progress", "eval_curve", "runs_of", "training_budget",
            "zero_action_reference", "policy_evaluation", "curve_rows", "steps_to_fall_rate"]
@@ -125,8 +132,6 @@ def runs_of(path: str | Path) -> list[tuple[int, Path]]:
 
 
 def _config(run: Path) -> RunConfig:
-    import yaml
-
     with open(Path(run) / CONFIG_NAME) as f:
         return RunConfig.from_dict(yaml.safe_load(f), where=str(Path(run) / CONFIG_NAME))
 
@@ -160,11 +165,6 @@ def zero_action_reference(run: str | Path, episodes: int | None = None, controll
     it); from there on their walks are other draws from the same distribution.  The
     reference is the same walks as the policy's evaluation exactly when neither falls
     before a push."""
-    import gymnasium as gym
-
-    import balance_env  # noqa: F401  (registers the ids)
-    from balance_env.controllers import controller_config
-
     cfg, seed, n = _eval_setup(Path(run), episodes)
     mode, kwargs = cfg.action_mode, dict(cfg.env_kwargs)
     if controller is not None:
@@ -204,8 +204,6 @@ def reference_key(run: str | Path, controller: str, episodes: int | None = None)
     id, the env options that matter to a named controller, eval seed and episode count), as
     a string: runs with equal keys give the same reference, e.g. the same seed of two
     configurations trained on the same worlds."""
-    import json
-
     cfg, seed, n = _eval_setup(Path(run), episodes)
     kwargs = {k: v for k, v in cfg.env_kwargs.items() if k not in _INERT_FOR_A_CONTROLLER}
     return json.dumps([controller, cfg.env_id, kwargs, seed, n], sort_keys=True, default=str)
@@ -225,12 +223,6 @@ def policy_evaluation(run: str | Path, model: str | Path = "final_model.zip",
     the update that ends it), so its evaluation is the run's true final point."""
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import VecNormalize
-
-    import balance_env  # noqa: F401  (registers the ids)
-
-    from .envs import make_vec_env
-    from .files import find_companion
-    from .models import get_algo_class
 
     run = Path(run)
     cfg, seed, n = _eval_setup(run, episodes)

@@ -22,40 +22,21 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-import yaml
+from .plain import dump_yaml, to_plain
+from .safeload import write_vecnormalize_npz
 
-__all__ = ["CONFIG_NAME", "RUN_FILES", "to_plain", "dump_yaml", "atomic_write", "atomic_write_text",
+__all__ = ["CONFIG_NAME", "SWEEP_NAME", "RUN_FILES", "to_plain", "dump_yaml", "atomic_write", "atomic_write_text",
            "save_model_atomic", "save_vecnormalize_atomic", "save_replay_buffer_atomic", "find_companion",
            "find_vecnormalize", "find_run_config", "zoo_params_dir", "run_files", "move_run_aside"]
 
 CONFIG_NAME = "config.yml"
+#: A seed sweep's manifest (``SWEEP/sweep.yml``, :mod:`balance_env.agents.sweep`).
+SWEEP_NAME = "sweep.yml"
 #: What train.py writes into a run folder (names or glob patterns); ``--force`` moves these aside.
 RUN_FILES = (CONFIG_NAME, "result.yml", "final_model.zip", "vecnormalize.pkl", "vecnormalize.npz", "replay_buffer.pkl",
              "best_model.zip", "best_model_vecnormalize.pkl", "best_model_vecnormalize.npz", "best_model.yml",
              "checkpoints", "monitor",
              "tensorboard", "progress*.csv", "evaluations.npz", "eval_resume*", "training_curves.png")
-
-
-def to_plain(obj):
-    """Numpy scalars/arrays, tuples and Paths → plain YAML-able Python."""
-    if isinstance(obj, dict):
-        return {str(k): to_plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, (str, Path)):
-        return str(obj)  # also str subclasses such as torch's TorchVersion
-    if obj is None or isinstance(obj, (bool, int, float)):
-        return obj
-    return repr(obj)
-
-
-def dump_yaml(data) -> str:
-    return yaml.safe_dump(to_plain(data), sort_keys=False, default_flow_style=None, width=110)
 
 
 def _umask() -> int:
@@ -102,8 +83,6 @@ def save_vecnormalize_atomic(vecnormalize, path: str | Path) -> Path:
     """Save the statistics to ``path`` (SB3's pickle, ``.pkl``) and the same statistics
     as arrays beside it (``.npz``, :func:`balance_env.agents.safeload.write_vecnormalize_npz`),
     each atomically; returns ``path``."""
-    from .safeload import write_vecnormalize_npz
-
     path = Path(path)
     atomic_write(path, vecnormalize.save)
     write_vecnormalize_npz(vecnormalize, path.with_suffix(".npz"))

@@ -27,7 +27,9 @@ rebuild.
 
 from __future__ import annotations
 
+import json
 import warnings
+import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -35,17 +37,28 @@ import numpy as np
 import yaml
 
 import balance_env  # noqa: F401  (registers the ids)
+from balance_env.actions import make_action_mode
+from balance_env.env import BalanceEnv
 from balance_env.errors import (
     BalanceEnvFileError,
     BalanceEnvTypeError,
     BalanceEnvValueError,
 )
+from balance_env.robot import hoap1
 
 from .envs import limit_threads
 from .files import CONFIG_NAME, find_run_config, find_vecnormalize, zoo_params_dir
 from .hparams import ACTION_MODES, ALGO_NAMES, DEFAULT_ACTION_MODE, normalize_kwargs
 from .models import get_algo_class
-from .safeload import ObsNormalization, load_model_safe, read_obs_normalization, trusted, warn_trusted
+from .safeload import (
+    ObsNormalization,
+    file_space_shapes,
+    load_model_safe,
+    read_model_zip,
+    read_obs_normalization,
+    trusted,
+    warn_trusted,
+)
 from .seeds import EVAL_SEED_BASE
 
 __all__ = ["PRETRAINED_DIR", "Agent", "agent_model_path", "bundled_agents", "load_agent", "evaluate_agent",
@@ -187,16 +200,11 @@ def _resolve_path(spec: str, path_s: str) -> Path:
 
 def _modes_with(n_actions: int) -> list[str]:
     """The action modes whose action has ``n_actions`` numbers (on HOAP-1)."""
-    from balance_env.actions import make_action_mode
-    from balance_env.robot import hoap1
-
     n_joints = hoap1().n_joints
     return [m for m in ACTION_MODES if make_action_mode(m, n_joints).size() == n_actions]
 
 
 def _no_mode_error(path: Path) -> BalanceEnvValueError:
-    from .safeload import file_space_shapes, read_model_zip
-
     hint = ""
     try:
         shape = file_space_shapes(read_model_zip(path))["action_space"]
@@ -215,8 +223,6 @@ def _env_spaces(env_id: str | None, action_mode: str, env_kwargs: dict | None):
     """(observation space, action space) of the env the project builds for the agent:
     ``gym.make(env_id, ...)``, or ``BalanceEnv(...)`` when the env id is unknown (as the
     benchmark runs such a model)."""
-    from balance_env.env import BalanceEnv
-
     kwargs = dict(env_kwargs or {})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the -v0/-v1 ids of the bundled agents are out of date, on purpose
@@ -347,9 +353,6 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
 
 def _check_zip(path: Path, algo: str) -> None:
     """A readable SB3 zip (its data JSON and its members), before anything is built."""
-    import json
-    import zipfile
-
     try:
         with zipfile.ZipFile(path) as z:
             names = z.namelist()

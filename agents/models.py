@@ -16,8 +16,8 @@ import inspect
 
 from balance_env.errors import BalanceEnvTypeError, BalanceEnvValueError
 
-from .files import to_plain
 from .hparams import RUN_KEYS, check_algo
+from .plain import to_plain
 
 __all__ = ["ACTIVATIONS", "get_algo_class", "allowed_hyperparams", "check_hyperparams", "algo_kwargs",
            "effective_hyperparams", "zero_init_policy", "build_model"]

@@ -46,9 +46,13 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from balance_env.errors import BalanceEnvFileError, BalanceEnvValueError
+from balance_env.fileio import atomic_file
+
+from .models import get_algo_class
 
 __all__ = ["TRUST_ENV", "trusted", "warn_trusted", "ModelFile", "read_model_zip", "file_space_shapes",
            "file_box", "policy_kwargs_of", "build_policy", "check_state_dict", "SafeModel", "load_model_safe",
@@ -159,8 +163,6 @@ def _bounds(text, shape, dtype) -> np.ndarray | None:
 def file_box(mf: ModelFile, what: str):
     """The Box the file describes (shape, dtype and bounds from its readable items;
     unbounded where the bounds cannot be read)."""
-    import gymnasium as gym
-
     shape = file_space_shapes(mf)[what]
     desc = mf.data[what]
     try:
@@ -250,8 +252,6 @@ def build_policy(mf: ModelFile, algo: str, observation_space, action_space, devi
                  config_kwargs: dict | None = None):
     """The algorithm's MlpPolicy for the spaces, with the file's weights (checked by
     :func:`check_state_dict`), in evaluation mode."""
-    from .models import get_algo_class
-
     _check_policy_class(mf, algo)
     cls = get_algo_class(algo)
     policy_cls = cls.policy_aliases["MlpPolicy"]
@@ -548,20 +548,15 @@ def read_obs_normalization(path: str | Path, trust: bool = False) -> ObsNormaliz
 
 def write_vecnormalize_npz(stats, path: str | Path) -> Path:
     """Write the statistics (an :class:`ObsNormalization` or an SB3 ``VecNormalize``) to
-    ``path`` (``.npz``; atomically, as every run file)."""
-    from .files import atomic_write
-
+    ``path`` (``.npz``; atomically, as every run file: :func:`balance_env.fileio.atomic_file`)."""
     if not isinstance(stats, ObsNormalization):
         stats = ObsNormalization.from_vecnormalize(stats)
     arrays = stats.arrays()
-
-    def write(tmp):
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-
-    return atomic_write(path, write)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_file(path, "wb") as f:
+        np.savez(f, **arrays)
+    return path
 
 
 def convert_vecnormalize(pkl: str | Path, npz: str | Path | None = None) -> Path:
