@@ -19,11 +19,12 @@ normalisation statistics from ``vecnormalize.npz`` (:mod:`.safeload`); ``trust=T
 ``BALANCE_ENV_TRUST_AGENT=1`` uses SB3's own (unpickling) loader instead.
 
 Modules: :mod:`.config` (the typed run configuration), :mod:`.experiment` (one run: set
-up, learn, save), :mod:`.train` (the command line), :mod:`.sweep` (seed sweeps,
+up, learn, save), :mod:`.runs` (one run as a function, :func:`~.runs.run_training`, under
+its folder's lock), :mod:`.train` (the command line), :mod:`.sweep` (seed sweeps,
 ``--seeds 0,1,2``, locally or one Ray task per seed), :mod:`.hparams` (hyperparameter
 files), :mod:`.models` (algorithms, zero-initialised start), :mod:`.envs` (training envs;
 ``--vec-env auto|dummy|subproc``), :mod:`.callbacks`, :mod:`.seeds`, :mod:`.files` (atomic
-run files), :mod:`.loading`, :mod:`.safeload` (loading without unpickling).
+run files), :mod:`.loading`, :mod:`.safeload` (loading without unpickling), :mod:`.plain` (plain YAML data).
 Importing this package does not import torch or SB3.
 
 Zero-initialised start (``zero_init: true``; every balancer mode: ``gains``, ``weights``,
@@ -61,6 +62,7 @@ Run folder (``--out RUN``)::
     RUN/progress.csv, RUN/monitor/     SB3 logs; TensorBoard events in RUN/tensorboard/
                                        (or --tensorboard-log DIR/<run name>)
     RUN/evaluations.npz                EvalCallback's evaluation log
+    RUN/.lock                          while a run writes the folder: its pid (:mod:`.runs`)
 
 Every file is written atomically (temporary file + rename) with mode ``0666 & ~umask``.
 """

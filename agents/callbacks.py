@@ -28,7 +28,7 @@ from .files import atomic_write, atomic_write_text, dump_yaml, save_model_atomic
 from .models import zero_init_policy
 
 __all__ = ["RolloutStatsCallback", "SeededEvalCallback", "SaveBestCallback", "AtomicCheckpointCallback",
-           "StopOnRequest", "ZeroInitCallback"]
+           "StopOnRequest", "StopAtTimesteps", "ZeroInitCallback", "rollout_timesteps", "uninterrupted_end"]
 
 
 class RolloutStatsCallback(BaseCallback):
@@ -165,6 +165,43 @@ class StopOnRequest(BaseCallback):
 
     def _on_step(self) -> bool:
         return not self.requested
+
+
+class StopAtTimesteps(BaseCallback):
+    """Ends ``learn()`` once the step counter reaches ``end`` (a resumed run that would
+    step over the step where the same run without the interruption ends, see
+    :func:`uninterrupted_end`).  The rollout it cuts short is not trained on."""
+
+    def __init__(self, end: int, verbose: int = 0):
+        super().__init__(verbose)
+        self.end = int(end)
+
+    def _on_step(self) -> bool:
+        return self.num_timesteps < self.end
+
+
+def rollout_timesteps(model) -> int | None:
+    """Env steps (all envs) that one ``collect_rollouts`` of ``model`` adds to its step
+    counter: PPO ``n_steps * n_envs``; an off-policy algorithm ``train_freq * n_envs``
+    when ``train_freq`` counts steps; None when it counts episodes (not known ahead)."""
+    n_envs = int(model.n_envs)
+    if hasattr(model, "n_steps") and hasattr(model, "rollout_buffer"):  # on-policy (PPO)
+        return int(model.n_steps) * n_envs
+    freq = getattr(model, "train_freq", None)
+    unit = getattr(getattr(freq, "unit", None), "value", None)
+    if unit == "step":
+        return int(freq.frequency) * n_envs
+    return None
+
+
+def uninterrupted_end(target: int, rollout: int | None) -> int:
+    """The step counter at which a run that starts at 0 and never stops ends for
+    ``learn(target)``: SB3 collects whole rollouts until the counter reaches the target,
+    so the first multiple of ``rollout`` at or above ``target`` (``target`` itself when
+    the rollout length is not known ahead)."""
+    if not rollout:
+        return int(target)
+    return -(-int(target) // rollout) * rollout
 
 
 class ZeroInitCallback(BaseCallback):

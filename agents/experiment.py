@@ -29,8 +29,22 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import torch
 import yaml
+from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.logger import Logger, make_output_format
+from stable_baselines3.common.vec_env import VecNormalize
 
+from .callbacks import (
+    AtomicCheckpointCallback,
+    RolloutStatsCallback,
+    SaveBestCallback,
+    SeededEvalCallback,
+    StopAtTimesteps,
+    StopOnRequest,
+    rollout_timesteps,
+    uninterrupted_end,
+)
 from .config import ConfigError, RunConfig
 from .envs import limit_threads, make_vec_env
 from .files import (
@@ -114,17 +128,6 @@ class Experiment:
     def setup(self) -> Experiment:
         """Build envs, normalisation, model (new, or loaded from ``resume``), logger and
         callbacks; nothing is trained or saved yet."""
-        import torch
-        from stable_baselines3.common.logger import Logger, make_output_format
-        from stable_baselines3.common.vec_env import VecNormalize
-
-        from .callbacks import (
-            AtomicCheckpointCallback,
-            RolloutStatsCallback,
-            SaveBestCallback,
-            SeededEvalCallback,
-        )
-
         cfg, out, resume = self.cfg, self.out, self.resume
         self._stats = None
         limit_threads(1)
@@ -220,10 +223,6 @@ class Experiment:
     def learn(self) -> dict:
         """Train to ``cfg.n_timesteps`` total steps; saves the final model and statistics
         (also on KeyboardInterrupt / SIGTERM) and ``RUN/result.yml``; returns the result."""
-        from stable_baselines3.common.callbacks import CallbackList
-
-        from .callbacks import StopOnRequest
-
         cfg, model = self.cfg, self.model
         remaining = cfg.n_timesteps - model.num_timesteps
         if remaining <= 0:
@@ -232,6 +231,12 @@ class Experiment:
                               f"{cfg.n_timesteps}; pass a larger --timesteps")
         status, error = "completed", None
         stop = StopOnRequest()
+        callbacks = [*self.callbacks, stop]
+        total = remaining
+        if self.resume is not None:
+            total, end = self._resumed_total(remaining)
+            if end is not None:
+                callbacks.append(StopAtTimesteps(end))
 
         def request_stop(signum, frame):  # the first Ctrl-C/SIGTERM: stop at the next step, then save
             if stop.requested:  # the second: stop now
@@ -243,7 +248,7 @@ class Experiment:
             handlers = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
         t0 = time.perf_counter()
         try:
-            model.learn(total_timesteps=remaining, callback=CallbackList([*self.callbacks, stop]),
+            model.learn(total_timesteps=total, callback=CallbackList(callbacks),
                         log_interval=self.log_interval, reset_num_timesteps=self.resume is None,
                         progress_bar=self.progress)
             if stop.requested:
@@ -264,6 +269,33 @@ class Experiment:
                 signal.signal(signal.SIGINT, previous)
                 self.close()
         return result
+
+    def _resumed_total(self, remaining: int) -> tuple[int, int | None]:
+        """What a resumed run hands ``learn`` so that it ends where the same run ends when
+        it never stops: (SB3's ``total_timesteps``, the step to stop at or None).
+
+        ``cfg.n_timesteps`` is the target of the whole run.  A run that never stops ends
+        at the first multiple of the rollout length at or above it
+        (:func:`~balance_env.agents.callbacks.uninterrupted_end`: PPO ``n_steps * n_envs``).
+        A resumed run collects whole rollouts from the step it resumed at, which is
+        seldom on that grid, so on its own it ends elsewhere: before, resumed at 2,048
+        steps with rollouts of 4,096 and a target of 4,096, it ended at 6,144 (the run
+        that never stopped: 4,096); resumed at 128 with rollouts of 256 and a target of
+        384, at 384 (never stopped: 512).  Here the learn target reaches the same end
+        (only when the resumed rollouts would stop short of it is SB3's total, hence its
+        schedules' denominator, raised to it) and :class:`StopAtTimesteps` ends the run
+        there when the last rollout would step over it (that partial rollout is not
+        trained on)."""
+        start = int(self.model.num_timesteps)
+        rollout = rollout_timesteps(self.model)
+        if not rollout:
+            return remaining, None
+        end = uninterrupted_end(self.cfg.n_timesteps, rollout)
+        total = remaining
+        if start + -(-total // rollout) * rollout < end:  # the resumed rollouts would stop short of the end
+            total = end - start
+        natural = start + -(-total // rollout) * rollout
+        return total, (end if natural > end else None)
 
     def save(self, status: str, error: str | None, wall: float) -> dict:
         """Write the final model, its statistics (and SAC's replay buffer if asked) unless

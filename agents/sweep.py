@@ -12,9 +12,22 @@ Backends (``--backend``):
   N CPUs).  Every path handed to a task is absolute; a remote cluster must see the same
   filesystem for the run folders.
 
-A seed's run is exactly ``train.py <the same options> --seed s --out SWEEP/seed_<s>``,
-so a seed of a sweep and the same seed trained alone give the same policy, bit for bit,
-whatever the backend.
+A seed's run is the run of ``train.py <the same options> --seed s --out SWEEP/seed_<s>``:
+the command line (its ``argv`` in the manifest) builds and checks the seed's config, as
+that command would, before any seed starts (:func:`balance_env.agents.train.seed_task`);
+the seed then trains through :func:`balance_env.agents.runs.run_training`, the function
+that command calls, whatever the backend (a :class:`SeedTask` is plain data: JSON to a
+child process, as it is to a Ray task).  So a seed of a sweep and the same seed trained
+alone give the same policy, bit for bit.  This module does not import
+:mod:`balance_env.agents.train` (the command line is built on it, not the other way).
+
+Locks and processes: a sweep holds the lock of ``SWEEP/`` while it runs (its
+``sweep.yml``) and each seed's run that of its folder (:mod:`balance_env.agents.runs`);
+before writing anything a sweep checks that no live process holds a seed's folder (a
+seed of a killed sweep still training), so two sweeps, or a sweep and a stray seed,
+never write into the same folder.  With ``--workers N`` each seed's process dies with
+the sweep (:func:`die_with_parent`: SIGTERM, it saves and stops), also when the sweep is
+killed outright.
 
 ``train.py --resume SWEEP [--timesteps N]`` continues a sweep seed by seed: a seed whose
 model has reached the total (its run's ``n_timesteps``, or ``--timesteps``) is skipped;
@@ -27,7 +40,10 @@ aside, as ``--force`` does).
 
 from __future__ import annotations
 
+import ctypes
+import dataclasses
 import datetime
+import json
 import os
 import re
 import shlex
@@ -35,18 +51,22 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import yaml
 
-from .config import ConfigError
-from .files import CONFIG_NAME, atomic_write_text, dump_yaml
+from balance_env.errors import BalanceEnvError
+from balance_env.fileio import folder_lock
 
-__all__ = ["SWEEP_NAME", "BACKENDS", "seed_folder", "strip_options", "plan_new", "plan_resume", "run_sweep",
-           "is_sweep_folder", "run_seed"]
+from .config import ConfigError, RunConfig
+from .files import CONFIG_NAME, SWEEP_NAME, atomic_write_text, dump_yaml
+from .runs import checkpoint_timesteps, probe_unlocked, run_training
 
-SWEEP_NAME = "sweep.yml"
+__all__ = ["SWEEP_NAME", "BACKENDS", "SeedTask", "seed_folder", "strip_options", "plan_new", "plan_resume",
+           "run_sweep", "is_sweep_folder", "run_seed", "child_main", "die_with_parent", "check_ray"]
+
 BACKENDS = ("local", "ray")
 #: Options of the sweep itself, never passed on to a seed's run (name -> takes a value).
 SWEEP_OPTIONS = {"--seeds": True, "--seed": True, "--backend": True, "--workers": True, "--ray-address": True,
@@ -107,8 +127,6 @@ def plan_new(argv: list[str], seeds: list[int], sweep: Path, force: bool) -> lis
 def _latest_model(run: Path, algo: str) -> tuple[Path | None, int]:
     """The saved model of ``run`` with the most steps (``final_model.zip`` first on a tie:
     its statistics are saved with it) and its step count."""
-    from .train import checkpoint_timesteps
-
     best, steps = None, -1
     cands = [run / "final_model.zip", *sorted((run / "checkpoints").glob("rl_model_*_steps.zip"))]
     for c in cands:
@@ -161,41 +179,121 @@ def _seed_result(run: Path) -> dict:
                                     "error")}
 
 
-def run_seed(argv: list[str]) -> dict:
-    """Train one seed in this process (``train.main(argv)``); returns its exit code and,
-    from its ``result.yml``, the status (``error`` with the message if it raised)."""
-    from .train import main
+@dataclasses.dataclass
+class SeedTask:
+    """One seed's run, as :func:`run_seed` trains it: its config (:meth:`RunConfig.to_dict`,
+    complete and validated: built and checked by the sweep before any seed starts), its
+    run folder, the checkpoint it resumes from (None: from scratch), whether the
+    folder's previous run files are moved aside first (``force``), and SB3's verbosity
+    and progress bar (None: when stderr is a terminal).  Plain data: it travels to a
+    child process as JSON and to a Ray task as it is."""
 
-    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
+    config: dict
+    out: str
+    resume: str | None = None
+    force: bool = False
+    verbose: int = 0
+    progress: bool | None = None
+
+    @classmethod
+    def from_dict(cls, d: dict) -> SeedTask:
+        return cls(**d)
+
+
+def run_seed(task: SeedTask) -> dict:
+    """Train one seed in this process (:func:`balance_env.agents.runs.run_training`);
+    returns its exit code (0 completed, 130 interrupted, 2 refused: a bad config, a
+    locked run folder; 1 any other error) and the error message."""
     try:
-        code = main(argv)
-        error = None
-    except SystemExit as exc:  # a bad command line (argparse) inside the run
-        code, error = (exc.code if isinstance(exc.code, int) else 2), f"exit {exc.code}"
+        result = run_training(RunConfig.from_dict(task.config), task.out, resume=task.resume, force=task.force,
+                              progress=task.progress, verbose=task.verbose)
+        code, error = (130 if result["status"] == "interrupted" else 0), None
     except KeyboardInterrupt:
         code, error = 130, "interrupted"
+    except BalanceEnvError as exc:  # ConfigError, BalanceEnvLockedError: refused before anything was written
+        code, error = 2, f"{type(exc).__name__}: {exc}"
     except Exception as exc:  # noqa: BLE001  (reported in the manifest, the sweep goes on)
         code, error = 1, f"{type(exc).__name__}: {exc}"
-    return {"exit_code": code, "error": error, "out": str(out) if out else None}
+    return {"exit_code": code, "error": error, "out": task.out}
+
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+#: The signal the kernel sends a seed when its parent goes (a check, then one ``sig`` of :func:`die_with_parent`).
+PARENT_GONE_SIGNAL = getattr(signal, "SIGUSR2", None)
+
+
+def die_with_parent(parent: int, sig: int = signal.SIGTERM, poll_s: float = 0.5) -> str:
+    """Send this process ``sig`` once when its parent ``parent`` dies (a seed of a
+    ``--workers N`` sweep: SIGTERM, so it saves its model and stops, as when the sweep
+    itself hands it one).  Returns how it learns of it: ``"prctl+poll"`` or ``"poll"``.
+
+    A daemon thread polls ``os.getppid()`` every ``poll_s`` s; on Linux
+    ``prctl(PR_SET_PDEATHSIG)`` (through ``ctypes``) also has the kernel signal it at once
+    (:data:`PARENT_GONE_SIGNAL`, whose handler checks the parent and sends ``sig``).  The
+    kernel's signal alone is not enough: it comes when the parent's *thread* that started
+    this process ends (a sweep starts its seeds from a pool of threads), so it can come
+    twice, while the parent lives on (its thread's children go to a sibling thread), or
+    not at all; the parent's pid is what is checked.  A parent already gone when this
+    runs counts too."""
+    once = threading.Lock()  # taken by the check that sends sig, never given back
+
+    def check() -> bool:  # from the watcher thread or the signal handler (which may nest)
+        if once.locked():
+            return True
+        if os.getppid() == parent:
+            return False
+        if once.acquire(blocking=False):
+            os.kill(os.getpid(), sig)
+        return True
+
+    def watch() -> None:
+        while not check():
+            time.sleep(poll_s)
+
+    how = "poll"
+    if sys.platform.startswith("linux") and PARENT_GONE_SIGNAL is not None and \
+            threading.current_thread() is threading.main_thread():
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            signal.signal(PARENT_GONE_SIGNAL, lambda signum, frame: check())
+            if libc.prctl(_PR_SET_PDEATHSIG, int(PARENT_GONE_SIGNAL), 0, 0, 0) == 0:
+                how = "prctl+poll"
+        except (OSError, AttributeError, ValueError):
+            pass
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+    return how
+
+
+def child_main(argv: list[str]) -> int:
+    """A seed in its own process: ``argv`` = [the sweep's pid, the :class:`SeedTask` as
+    JSON].  Dies with the sweep (:func:`die_with_parent`); returns the exit code."""
+    die_with_parent(int(argv[0]))
+    return run_seed(SeedTask.from_dict(json.loads(argv[1])))["exit_code"]
+
+
+_CHILD_CODE = ("import sys; from balance_env.agents.sweep import child_main; "
+               "sys.exit(child_main(sys.argv[1:]))")
 
 
 class _Children:
     """The seed processes of a ``--workers N`` sweep that are running now.  Each runs in
     its own session, so a Ctrl-C in the terminal reaches the sweep only, and the sweep
-    hands every seed one SIGTERM (the run saves and stops, ``train.py``'s own handling)."""
+    hands every seed one SIGTERM (the run saves and stops, ``train.py``'s own handling).
+    Each dies with the sweep (:func:`die_with_parent`): a sweep killed outright (``kill
+    -9``) leaves no seed training on."""
 
     def __init__(self):
         self._lock = threading.Lock()
         self._procs: set[subprocess.Popen] = set()
         self.stopping = False
 
-    def run(self, argv: list[str], on_start=None) -> dict:
-        code = ("import sys; from balance_env.agents.sweep import run_seed; r = run_seed(sys.argv[1:]); "
-                "sys.exit(r['exit_code'])")
+    def run(self, task: SeedTask, on_start=None) -> dict:
         with self._lock:
             if self.stopping:  # interrupted before this seed started: it stays pending
                 return {"exit_code": None, "error": None, "out": None, "started": False}
-            proc = subprocess.Popen([sys.executable, "-c", code, *argv], text=True, start_new_session=True)
+            payload = json.dumps(dataclasses.asdict(task))
+            proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE, str(os.getpid()), payload], text=True,
+                                    start_new_session=True)
             self._procs.add(proc)
         if on_start is not None:
             on_start()
@@ -236,8 +334,8 @@ def _ray_runner(workers: int | None, address: str | None):
         ray.init(include_dashboard=False, ignore_reinit_error=True, **kwargs)
     task = ray.remote(num_cpus=1, max_retries=0)(run_seed)
 
-    def run_all(items: list[dict], on_done) -> None:
-        refs = {task.remote(it["argv"]): it for it in items}
+    def run_all(items: list[dict], tasks: dict[int, SeedTask], on_done) -> None:
+        refs = {task.remote(tasks[it["seed"]]): it for it in items}
         for it in items:
             it["status"] = "running"
         pending = list(refs)
@@ -268,10 +366,34 @@ def _write(sweep: Path, manifest: dict) -> None:
     atomic_write_text(sweep / SWEEP_NAME, dump_yaml(manifest))
 
 
+#: What a sweep folder's lock says its holder writes there.
+SWEEP_LOCK_WHAT = "a seed sweep (train.py --seeds: sweep.yml)"
+
+
 def run_sweep(manifest: dict, plan: list[dict], sweep: Path, backend: str, workers: int,
-              ray_address: str | None = None) -> int:
+              ray_address: str | None = None, tasks: dict[int, SeedTask] | None = None) -> int:
     """Run the plan, keeping ``SWEEP/sweep.yml`` up to date; returns the exit code (0 all
-    seeds completed, 130 interrupted, 1 a seed failed)."""
+    seeds completed, 130 interrupted, 1 a seed failed).  ``tasks``: seed -> its
+    :class:`SeedTask`, for every plan entry that is not skipped.
+
+    Holds the lock of ``sweep`` throughout, and first checks that no live process holds
+    the lock of any seed's run folder (a seed of a killed sweep still training, a
+    ``train.py`` run into one of them): either is a
+    :class:`~balance_env.errors.BalanceEnvLockedError` naming its pid, raised before
+    anything is written.  Each seed's run takes its own folder's lock."""
+    tasks = dict(tasks or {})
+    missing = [it["seed"] for it in plan if it["action"] != "skip" and it["seed"] not in tasks]
+    if missing:
+        raise ConfigError(f"run_sweep: no SeedTask for seed(s) {', '.join(map(str, missing))}")
+    sweep = Path(sweep)
+    with folder_lock(sweep, SWEEP_LOCK_WHAT, hint=f"or resume it with train.py --resume {sweep} once it has stopped"):
+        for it in plan:
+            probe_unlocked(it["run"], hint=f"then resume the sweep with train.py --resume {sweep}")
+        return _run_locked(manifest, plan, sweep, backend, workers, ray_address, tasks)
+
+
+def _run_locked(manifest: dict, plan: list[dict], sweep: Path, backend: str, workers: int,
+                ray_address: str | None, tasks: dict[int, SeedTask]) -> int:
     manifest["seeds"] = plan
     manifest["status"] = "running"
     _write(sweep, manifest)
@@ -299,12 +421,12 @@ def run_sweep(manifest: dict, plan: list[dict], sweep: Path, backend: str, worke
                                                              (signal.SIGTERM, _raise_interrupt))}
     try:
         if backend == "ray":
-            _ray_runner(workers if workers > 1 else None, ray_address)(todo, done)
+            _ray_runner(workers if workers > 1 else None, ray_address)(todo, tasks, done)
         elif workers <= 1:
             for it in todo:
                 it["status"] = "running"
                 _write(sweep, manifest)
-                r = run_seed(it["argv"])
+                r = run_seed(tasks[it["seed"]])
                 done(it, r)
                 if r["exit_code"] == 130:
                     interrupted = True
@@ -319,7 +441,8 @@ def run_sweep(manifest: dict, plan: list[dict], sweep: Path, backend: str, worke
 
             handled: set[int] = set()
             with ThreadPoolExecutor(max_workers=workers) as pool:
-                futures = [(it, pool.submit(children.run, it["argv"], lambda it=it: started(it))) for it in todo]
+                futures = [(it, pool.submit(children.run, tasks[it["seed"]], lambda it=it: started(it)))
+                           for it in todo]
                 try:
                     for it, f in futures:
                         r = f.result()

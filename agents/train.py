@@ -36,6 +36,12 @@ suites use seeds < 1_000_000.  See the balance_env.agents docstring for the run 
 
 Ctrl-C (or SIGTERM) saves RUN/final_model.zip and RUN/vecnormalize.pkl before exiting
 (status "interrupted" in RUN/result.yml, exit code 130).
+
+One writer per folder: a run holds RUN/.lock (naming its pid) while it writes, a sweep
+SWEEP/.lock; a second train.py, --force or --resume on a folder another process writes is
+refused, naming that pid, before anything is written.  --timesteps is the total of the
+whole run: a resumed run ends at the step where the same run, never stopped, ends (PPO:
+the first multiple of n_steps x n_envs at or above it).
 """
 
 from __future__ import annotations
@@ -45,22 +51,19 @@ import copy
 import datetime
 import json
 import shlex
-import signal
 import sys
-import threading
 import warnings
-import zipfile
 from pathlib import Path
 
 import gymnasium as gym
 import yaml
 
 import balance_env
+from balance_env.errors import BalanceEnvLockedError
 
 from . import sweep as sweep_mod
 from .config import ConfigError, RunConfig, TrainingOptions, version_changes, versions
-from .experiment import Experiment
-from .files import CONFIG_NAME, atomic_write_text, dump_yaml, find_run_config, move_run_aside
+from .files import CONFIG_NAME, dump_yaml, find_run_config
 from .hparams import (
     ACTION_MODES,
     ALGO_NAMES,
@@ -72,11 +75,12 @@ from .hparams import (
     parse_key_values,
 )
 from .models import effective_hyperparams
+from .runs import checkpoint_timesteps, run_training
 from .seeds import MAX_SEED, parse_seeds
-from .sweep import BACKENDS
+from .sweep import BACKENDS, SeedTask
 
 __all__ = ["STAND_ID", "build_parser", "config_new", "config_rerun", "config_resume", "read_config",
-           "checkpoint_timesteps", "default_out", "main"]
+           "checkpoint_timesteps", "default_out", "seed_task", "run_training", "main"]
 
 STAND_ID = balance_env.STAND_ID  # the current standing id (HOAP1Stand-v1)
 _DEFAULTS = TrainingOptions()
@@ -297,16 +301,6 @@ def config_rerun(args, argv) -> RunConfig:
     return _finish(cfg, argv)
 
 
-def checkpoint_timesteps(path: Path, algo: str) -> int:
-    """The step counter saved in an SB3 zip (read without building the model)."""
-    try:
-        with zipfile.ZipFile(path) as zf:
-            data = json.loads(zf.read("data"))
-        return int(data["num_timesteps"])
-    except (zipfile.BadZipFile, KeyError, ValueError, TypeError, OSError) as exc:
-        raise ConfigError(f"{path} is not a valid SB3 {algo.upper()} model ({type(exc).__name__}: {exc})") from exc
-
-
 def config_resume(args, argv) -> tuple[RunConfig, Path]:
     """The config of a resumed run (from the checkpoint's run folder) and that folder."""
     ckpt = Path(args.resume)
@@ -351,10 +345,6 @@ def default_out(cfg: RunConfig) -> Path:
     return Path("runs") / f"{cfg.algo}_{env}_{cfg.action_mode}_s{cfg.seed}_{stamp}"
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
 def default_sweep_out(cfg: RunConfig, seeds: list[int]) -> Path:
     env = cfg.env_id.split("/")[-1].lower().replace("hoap1", "").split("-v")[0]
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -385,15 +375,19 @@ def _sweep_checks(args) -> None:
         raise ConfigError("--ray-address needs --backend ray")
 
 
-def _validate_seed_argv(argv: list[str]) -> None:
-    """A seed's command line, checked as its run will check it (no file is written)."""
+def seed_task(argv: list[str]) -> SeedTask:
+    """The run a sweep's seed trains, from its command line (``argv``: its options,
+    ``--seed s --out SWEEP/seed_<s>``, or ``--resume CHECKPOINT``), built and checked
+    exactly as ``train.py argv`` would build and check it; no file is written."""
     a = build_parser().parse_args(argv)
     if a.resume:
-        config_resume(a, argv)
-    elif a.config:
-        config_rerun(a, argv)
+        cfg, run_dir = config_resume(a, argv)
+        out = Path(a.out) if a.out else run_dir
     else:
-        config_new(a, argv)
+        cfg = config_rerun(a, argv) if a.config else config_new(a, argv)
+        out = Path(a.out) if a.out else default_out(cfg)
+    return SeedTask(config=cfg.to_dict(), out=str(out.resolve()), resume=a.resume, force=bool(a.force),
+                    verbose=a.verbose, progress=a.progress)
 
 
 def main_sweep(args, argv: list[str], parser) -> int:
@@ -431,18 +425,18 @@ def main_sweep(args, argv: list[str], parser) -> int:
                                   f"{sweep}, choose another --out, or pass --force")
             plan = sweep_mod.plan_new(argv, seeds, sweep, args.force)
             manifest = sweep_mod.new_manifest(argv, seeds, backend, workers)
-        for item in plan:
-            if item["action"] != "skip":
-                _validate_seed_argv(item["argv"])
+        tasks = {item["seed"]: seed_task(item["argv"]) for item in plan if item["action"] != "skip"}
     except ConfigError as exc:
         parser.error(str(exc))
     if args.config_only:
         sys.stdout.write(dump_yaml({**manifest, "seeds": plan}))
         return 0
-    sweep.mkdir(parents=True, exist_ok=True)
     print(f"sweep folder: {sweep}  (seeds {', '.join(str(it['seed']) for it in plan)}; backend {backend}, "
           f"{workers} worker(s))", flush=True)
-    return sweep_mod.run_sweep(manifest, plan, sweep.resolve(), backend, workers, args.ray_address)
+    try:
+        return sweep_mod.run_sweep(manifest, plan, sweep.resolve(), backend, workers, args.ray_address, tasks)
+    except (ConfigError, BalanceEnvLockedError) as exc:
+        parser.error(str(exc))
 
 
 # ---------------------------------------------------------------------------------- main
@@ -466,34 +460,15 @@ def main(argv: list[str] | None = None) -> int:
         else:
             cfg = config_rerun(args, argv) if args.config else config_new(args, argv)
             out = Path(args.out) if args.out else default_out(cfg)
-            if (out / CONFIG_NAME).exists() and not args.force:
+        if args.config_only:
+            if not args.resume and (out / CONFIG_NAME).exists() and not args.force:
                 raise ConfigError(f"{out} already holds a run ({CONFIG_NAME}); choose another --out, pass --force, "
                                   f"or --resume one of its checkpoints")
-        if args.config_only:
             sys.stdout.write(dump_yaml(cfg.to_dict()))
             return 0
-        if args.force and not args.resume:
-            moved = move_run_aside(out)
-            if moved is not None:
-                print(f"--force: moved the previous run's files from {out} to {moved}", flush=True)
-        progress = sys.stderr.isatty() if args.progress is None else args.progress
-        # Ctrl-C and SIGTERM end training with a save, even when started from a shell that
-        # ignores SIGINT for background jobs
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-            signal.signal(signal.SIGTERM, _raise_interrupt)
-        exp = Experiment(cfg, out, resume=args.resume, progress=progress, verbose=args.verbose).setup()
-    except ConfigError as exc:
+        # the run folder's lock first: a second writer is refused before anything is checked or written
+        result = run_training(cfg, out, resume=args.resume, force=args.force, progress=args.progress,
+                              verbose=args.verbose)
+    except (ConfigError, BalanceEnvLockedError) as exc:
         parser.error(str(exc))
-    atomic_write_text(out / CONFIG_NAME, dump_yaml(cfg.to_dict()))
-    print(f"run folder: {out}  ({cfg.algo} {cfg.env_id} {cfg.action_mode}, seed {cfg.seed}, "
-          f"{exp.start_timesteps} -> {cfg.n_timesteps} steps, {cfg.n_envs} env(s))", flush=True)
-    for note in exp.notes:
-        print(f"note: {note}", flush=True)
-    try:
-        result = exp.learn()
-    except ConfigError as exc:
-        parser.error(str(exc))
-    print(f"{result['status']}: {result['num_timesteps']} steps, {result['steps_per_s']} steps/s; "
-          f"saved {', '.join(result['saved'])} in {out}", flush=True)
     return 130 if result["status"] == "interrupted" else 0
