@@ -93,6 +93,14 @@ class BalancerConfig:
             and the relation fails).  (A first version used phase 1's referential ZMP as
             the expectation; the real ZMP lags it through soft servos, and it fell more
             often on soft-servo walking: docs/diagnosis.md.)
+        zmp_correction_limit: with the ZMP observer on, the largest horizontal COG error (m)
+            the nominal model is believed to have, or 0 (unlimited): the observer's offset
+            ``ô`` is kept within this radius.  The cart-table innovation cannot tell a
+            COM error from anything else that moves the measured ZMP for long: a floor
+            tilting under a robot whose IMU reads its orientation against the floor reads
+            as a COG offset of ``h tan α`` (39 mm at 9°, 54 mm at 12° for HOAP-1), and the
+            balancer then shifts the body by that much (docs/diagnosis.md §6).  The model
+            errors of the benchmark's model-error family make the observer learn 9–15 mm.
         tracking_filter: the time constant τ (s) of the servo-tracking filter, or 0 (off,
             the paper's law).  When on, phase 1 sees the kinematic COG of the balancer's own
             ʳᵉᶠθ_i (its referential COG, through the nominal model, support sole at its
@@ -135,6 +143,7 @@ class BalancerConfig:
     damping_scale: float = 1.0
     vertical: str = "absolute"
     zmp_correction: float = 0.0
+    zmp_correction_limit: float = 0.0
     tracking_filter: float = 0.0
     tracking_tolerance: float = 0.0
 
@@ -203,6 +212,11 @@ class Balancer:
         self._relative_z = config.vertical == "relative"
         self._z_bias = 0.0
         self._zmp_obs = ZMPOffsetObserver(config.zmp_correction) if config.zmp_correction > 0 else None
+        real(config.zmp_correction_limit, "zmp_correction_limit", lo=0.0, unit="m")
+        if config.zmp_correction_limit > 0 and self._zmp_obs is None:
+            raise BalanceEnvValueError(f"zmp_correction_limit={config.zmp_correction_limit} needs the ZMP observer "
+                                       f"(zmp_correction > 0), got zmp_correction={config.zmp_correction}")
+        self._obs_limit = float(config.zmp_correction_limit)
         self._last_com_vel = None
         self._need_polygon = self._need_polygon or self._zmp_obs is not None
         self._min_force = 0.5 * spec.total_mass * 9.81
@@ -274,6 +288,10 @@ class Balancer:
                     h = float(com[2] - meas.zmp[2])
                     expected = com[:2] + self._zmp_obs.offset - (h / 9.81) * acc
                     self._zmp_obs.correct(np.asarray(meas.zmp[:2]) - expected, self._dt)
+                    if self._obs_limit > 0.0:
+                        norm = float(np.hypot(self._zmp_obs.offset[0], self._zmp_obs.offset[1]))
+                        if norm > self._obs_limit:
+                            self._zmp_obs.offset = self._zmp_obs.offset * (self._obs_limit / norm)
             if update:
                 self._last_com_vel = vel.copy()
             com[:2] += self._zmp_obs.offset

@@ -38,7 +38,10 @@ name                              what it is
                                   tolerance (``tracking_tolerance=0.002`` m): phase 1
                                   ignores the sensed COG's deviation from its own ʳᵉᶠθ
                                   within 2 mm (the sag of compliant servos), feeds it in
-                                  full beyond 4 mm (docs/diagnosis.md §6)
+                                  full beyond 4 mm; and the ZMP observer's offset kept
+                                  within 20 mm (``zmp_correction_limit=0.02``), the model
+                                  error it is for, so that a tilting floor is not read
+                                  as a 40–50 mm COG error (docs/diagnosis.md §6)
 ================================  ======================================================
 """
 
@@ -90,7 +93,8 @@ CONTROLLERS: dict[str, BalancerConfig | None] = {
     "cog_jacobian_robust": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
                                           zmp_correction=1.0, tracking_filter=0.25),
     "cog_jacobian_compliant": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
-                                             zmp_correction=1.0, tracking_filter=0.25, tracking_tolerance=0.002),
+                                             zmp_correction=1.0, zmp_correction_limit=0.02, tracking_filter=0.25,
+                                             tracking_tolerance=0.002),
 }
 
 

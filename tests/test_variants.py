@@ -166,11 +166,18 @@ def test_tracking_tolerance_gate_by_hand():
     np.testing.assert_array_equal(_gate(d, 0.002), [0.0, 0.0, 0.5 * 0.003, -0.75 * 0.0035, 0.004, -0.01])
 
 
-def test_compliant_is_robust_plus_the_tolerance(spec):
+def test_compliant_is_robust_plus_the_tolerance_and_the_observer_limit(spec):
     import dataclasses
 
-    assert CONTROLLERS["cog_jacobian_compliant"] == dataclasses.replace(CONTROLLERS["cog_jacobian_robust"],
-                                                                       tracking_tolerance=0.002)
+    assert CONTROLLERS["cog_jacobian_compliant"] == dataclasses.replace(
+        CONTROLLERS["cog_jacobian_robust"], tracking_tolerance=0.002, zmp_correction_limit=0.02)
+
+
+def test_zmp_correction_limit_is_checked(spec):
+    with pytest.raises(BalanceEnvValueError, match="zmp_correction_limit.*>= 0"):
+        make_controller("cog_jacobian_zmp", spec, zmp_correction_limit=-0.01)
+    with pytest.raises(BalanceEnvValueError, match="zmp_correction_limit=0.02 needs the ZMP observer"):
+        make_controller("cog_jacobian", spec, zmp_correction_limit=0.02)
 
 
 @pytest.mark.slow
@@ -179,10 +186,13 @@ def test_compliant_is_robust_plus_the_tolerance(spec):
     ("walk-soft-servo", 3, 3, {"open_loop": False, "cog_jacobian_robust": True}),
     # model error and a push: the pure method falls, as open loop does
     ("walk-model-push", 1, 2, {"open_loop": True, "cog_jacobian": True}),
+    # a floor tilting to 12°: robust's observer reads it as a ~45 mm COG error and falls
+    ("stand-slope", 1, 30, {"open_loop": False, "cog_jacobian_robust": True}),
 ])
 def test_compliant_walks_where_others_fall(suite, seed, index, falls):
     """The benchmark's own episodes (estimated sensing, the scenario's world): the
-    tolerance removes robust's soft-servo loss and keeps its push recovery."""
+    tolerance removes robust's soft-servo loss and keeps its push recovery; the observer's
+    limit removes its loss on a tilting floor."""
     from balance_env.benchmark.cli import default_episodes
     from balance_env.benchmark.runner import run_episode
     from balance_env.benchmark.suites import make_suite

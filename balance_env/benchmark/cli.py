@@ -39,9 +39,9 @@ and, for more than one suite, ``--out/pooled.md``: suites × controllers, pooled
 With no arguments (``make evaluate``): the standard comparison, every discriminating
 suite (``balance_env.benchmark.suites``: model error with and without pushes, standing
 and walking, oracle and estimated sensing; soft servos; sustained pushes; a tilting
-floor), 40 scenarios each, of open_loop, cog_jacobian and cog_jacobian_robust, with a
-bundled agent in the two push suites (ppo:stand_residual_ppo, ppo:walk_residual_ppo_600k)
-(about 10 minutes on 2 cores); every controller
+floor), 40 scenarios each, of open_loop, cog_jacobian, cog_jacobian_robust and
+cog_jacobian_compliant, with a bundled agent in the two push suites
+(ppo:stand_residual_ppo, ppo:walk_residual_ppo_600k); every controller
 is compared paired with the reference (``--reference``, default cog_jacobian): Δ fall
 rate with a bootstrap interval and McNemar's exact p.  ``--resume`` continues a folder
 of the same scenario list, code, library versions and environment version (a torn
@@ -105,11 +105,12 @@ __all__ = [
 ]
 
 DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
-#: The analytic controllers of the standard comparison: open loop, the pure method and the best
-#: variant (``cog_jacobian_robust``: every fix of docs/diagnosis.md); the other variants by ``--controllers``.
+#: The analytic controllers of the standard comparison: open loop, the pure method, ``cog_jacobian_robust``
+#: (the fixes of docs/diagnosis.md §1–5, which the bundled -v2 agents are trained on) and
+#: ``cog_jacobian_compliant`` (robust plus §6's two fixes); the other variants by ``--controllers``.
 #: The ``--add-controllers`` token for "every bundled agent of the suite's pattern".
 BUNDLED = "bundled"
-DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust")
+DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust", "cog_jacobian_compliant")
 #: Suites where a bundled agent runs by default (push recovery, what they were trained for), and which:
 #: an agent episode costs 5–10 analytic ones, so the rest are left to ``--controllers``.
 AGENT_SUITES = ("stand-model-push", "walk-model-push")
