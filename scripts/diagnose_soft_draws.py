@@ -1,17 +1,20 @@
-"""Diagnosis (issue 23): soft-servo walking across scenario draws, as the benchmark runs it.
+"""Diagnosis (issue 23, docs/diagnosis.md §6): a suite's scenarios on development draws,
+as the benchmark runs them.
 
-Runs ``walk-soft-servo`` scenarios of the given suite seeds exactly as ``evaluate.py``
-does (the scenario's world, its estimated sensing, the runner's sensor generator, a fall
-check every 10 ms), for a named controller with optional :class:`BalancerConfig`
-overrides, and prints per scenario: the servo ``kp_scale``, fell and when, the largest
-trunk yaw (deg), the stance sole's mean tilt over 1 s to the end of the walk (deg), and
-the RMS of ʳᵉᶠθ − ᶜᵐᵈθ (deg); then the falls.  Development draws only (issue 23's
-split): never tune on the reporting seeds 100–102.
+Runs the scenarios of ``--suite`` (default ``walk-soft-servo``; ``evaluate.py``'s default
+episode count) of the given suite seeds exactly as ``evaluate.py`` does (the scenario's
+world, its estimated sensing, the runner's sensor generator, its pushes, a fall check
+every 10 ms), for a named controller with optional :class:`BalancerConfig` overrides, and
+prints per scenario: the servo ``kp_scale`` (1 where the world has none), fell and when,
+the largest trunk yaw (deg), the stance sole's mean tilt from 1 s to the end of the
+pattern (deg), and the RMS of ʳᵉᶠθ − ᶜᵐᵈθ (deg); then the falls.  Development draws
+only (issue 23's split, ``balance_env.benchmark.suites.DEVELOPMENT_DRAWS``): it refuses
+the reporting seeds.
 
 Usage::
 
     python scripts/diagnose_soft_draws.py --seeds 1,2 --controller cog_jacobian_robust \
-        [--indices 3,9] [--set tracking_filter=0.5 ...] [--workers 2]
+        [--suite walk-model-push] [--indices 3,9] [--set tracking_filter=0.5 ...] [--workers 2]
 """
 
 from __future__ import annotations
@@ -21,13 +24,15 @@ import multiprocessing as mp
 
 import numpy as np
 
+from balance_env.benchmark.cli import default_episodes
 from balance_env.benchmark.runner import CHECK_PERIOD, _world_sim
-from balance_env.benchmark.suites import make_suite
+from balance_env.benchmark.suites import REPORTING_DRAWS, make_suite
 from balance_env.controllers import make_controller
 from balance_env.patterns import named_pattern
 from balance_env.robot import hoap1
 from balance_env.rollout import Rollout
 from balance_env.sensors import sole_forces
+from balance_env.sim import Push
 
 
 def _parse(v: str):
@@ -40,16 +45,18 @@ def _parse(v: str):
 
 
 def run(args):
-    seed, index, name, overrides = args
+    suite, seed, index, name, overrides = args
     spec = hoap1()
-    sc = make_suite("walk-soft-servo", 40, seed, spec)[index]
+    sc = make_suite(suite, default_episodes(suite), seed, spec)[index]
     pat = named_pattern(spec, sc.pattern)
     sim, sense = _world_sim(sc, spec)
     ro = Rollout(sim, make_controller(name, spec, **overrides), pat, sense=sense, check_period=CHECK_PERIOD)
+    for p in sc.pushes:
+        ro.schedule(Push(p["start"], tuple(p["impulse"]), p.get("duration", 0.05)))
     ro.reset()
     b = spec.trunk_body_id
     yaw, tilt, dth = [0.0], [], []
-    end = pat.duration * 1000
+    end = (pat.duration if pat.duration > 1.0 else sc.duration) * 1000  # a standing pattern is one sample
 
     def on_tick(r, meas, theta):
         d = r.sim.data
@@ -62,12 +69,13 @@ def run(args):
 
     res = ro.run(sc.duration, on_tick=on_tick)
     mod = float(np.degrees(np.sqrt(np.mean(np.square(dth))))) if dth else 0.0
-    return (seed, index, float(sc.world["kp_scale"]), bool(res.fell),
+    return (seed, index, float((sc.world or {}).get("kp_scale", 1.0)), bool(res.fell),
             round(res.time_of_fall, 2) if res.fell else None, max(yaw), float(np.mean(tilt)) if tilt else 0.0, mod)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--suite", default="walk-soft-servo")
     ap.add_argument("--seeds", default="1,2")
     ap.add_argument("--indices", default=None)
     ap.add_argument("--controller", default="cog_jacobian_robust")
@@ -75,14 +83,15 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args()
     seeds = [int(s) for s in a.seeds.split(",")]
-    if any(s >= 100 for s in seeds):
-        raise SystemExit("suite seeds >= 100 are reporting draws: diagnose on development draws only")
-    idx = [int(i) for i in a.indices.split(",")] if a.indices else list(range(40))
+    if any(s in REPORTING_DRAWS for s in seeds):
+        raise SystemExit(f"suite seeds {REPORTING_DRAWS} are the reporting draws: diagnose on development draws only")
+    n = len(make_suite(a.suite, default_episodes(a.suite), seeds[0]))
+    idx = [int(i) for i in a.indices.split(",")] if a.indices else list(range(n))
     overrides = {k: _parse(v) for k, v in (s.split("=", 1) for s in a.set)}
-    tasks = [(s, i, a.controller, overrides) for s in seeds for i in idx]
+    tasks = [(a.suite, s, i, a.controller, overrides) for s in seeds for i in idx]
     with mp.get_context("fork").Pool(a.workers) as pool:
         rows = pool.map(run, tasks, chunksize=1)
-    print(f"{a.controller} {overrides}")
+    print(f"{a.suite} seeds {seeds}: {a.controller} {overrides}")
     print("seed idx kp_scale  outcome        max_yaw  tilt  mod_rms")
     for s, i, kp, fell, t, yw, tl, md in rows:
         out = f"falls {t:5.2f}" if fell else "up"
