@@ -4,8 +4,10 @@ Controllers (:func:`controller_names`): the analytic ones by name (``open_loop``
 ``cog_jacobian``, ``legs_only``, ``ankles_only``, ``cog_jacobian_clamped``,
 ``cog_jacobian_world``, ``cog_jacobian_guarded``), ``joint_residual`` (the environment
 in its pure-RL mode with a zero action: open loop again, through the other code path,
-as a check), and saved agents ``ppo:PATH`` / ``sac:PATH`` or bundled ones ``ppo:NAME``
-(:func:`bundled_controllers`).
+as a check), and learned policies: a :class:`balance_env.policies.Policy` object, or its
+name ``PREFIX:REST`` resolved through the registry of :mod:`balance_env.policies` (saved
+agents ``ppo:PATH`` / ``sac:PATH`` or bundled ones ``ppo:NAME``, :func:`bundled_controllers`,
+from the loaders ``balance_env.agents`` registers as entry points).
 
 A scenario's ``world`` (a :class:`balance_env.world.WorldSample` dict) is built with
 :func:`balance_env.world.build_model` and simulated by ``Simulation(..., world=)`` (servo
@@ -16,18 +18,17 @@ index) and is what the controller sees; the metrics are always the true state.
 Every episode is checked for a fall every 10 ms, after the control period's last
 1 ms tick (the rule of :func:`balance_env.sim.fallen`, reference height
 ``RobotSpec.stand_trunk_height``), and its metrics are sampled at the same instants,
-whichever path runs it.  Agents need the ``rl`` extra (torch, SB3); they are imported
-only when an agent runs.
+whichever path runs it.  The runner never imports ``balance_env.agents``: what it needs
+of a policy name (its checks, fingerprint, the bundled names, the policy itself) comes
+from the name's :class:`~balance_env.policies.PolicyLoader`.  The ``ppo:`` / ``sac:``
+policies need the ``rl`` extra (torch, SB3); their loader says so up front when it is
+missing.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
-import zipfile
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -35,9 +36,10 @@ import numpy as np
 
 from ..controllers import CONTROLLERS, make_controller
 from ..env import BalanceEnv
-from ..errors import BalanceEnvFileError, BalanceEnvTypeError, BalanceEnvValueError
+from ..errors import BalanceEnvTypeError, BalanceEnvValueError
 from ..pattern import Pattern
 from ..patterns import named_pattern
+from ..policies import Policy, is_policy_name, load_policy, policy_loader, policy_loaders
 from ..robot import RobotSpec, hoap1
 from ..rollout import Rollout, StepStatus
 from ..sensing import SensingConfig, make_sensor
@@ -48,12 +50,11 @@ from ..world import WorldSample, build_model, world_model
 from .suites import Scenario
 
 __all__ = [
-    "CHECK_PERIOD", "AGENT_ALGOS", "run_episode", "envelope_search", "controller_names", "check_controller",
-    "is_agent", "bundled_controllers", "agent_path", "agent_fingerprint",
+    "CHECK_PERIOD", "run_episode", "envelope_search", "controller_names", "check_controller", "is_agent",
+    "bundled_controllers", "agent_fingerprint",
 ]
 
 CHECK_PERIOD = 10  # ticks between fall checks / metric samples (the env's default control period)
-AGENT_ALGOS = ("ppo", "sac")
 
 #: ``on_check(sim)``: called at every fall check, after the period's last tick.
 CheckHook = Callable[[Simulation], None]
@@ -64,122 +65,53 @@ def controller_names() -> list[str]:
     return [*CONTROLLERS, "joint_residual"]
 
 
-def is_agent(name: str) -> bool:
-    """Whether ``name`` is a saved-agent controller (``ALGO:PATH`` or ``ALGO:NAME``)."""
-    algo, sep, _ = name.partition(":")
-    return bool(sep) and algo in AGENT_ALGOS
-
-
-def _agents():
-    """The optional RL layer (``balance_env.agents``; the ``rl`` extra)."""
-    try:
-        import balance_env.agents as agents
-        import balance_env.agents.files  # noqa: F401  (find_run_config, zoo_params_dir)
-        import balance_env.agents.loading  # noqa: F401  (agent_model_path)
-        import balance_env.agents.safeload  # noqa: F401  (trusted, read_obs_normalization)
-    except ImportError as exc:
-        raise BalanceEnvValueError(f"agents need the rl extra (pip install 'balance_env[rl]'): {exc}") from exc
-    return agents
-
-
-def _bundled() -> dict[str, Path]:
-    """Bundled agent name -> model file."""
-    return _agents().bundled_agents()
-
-
-def agent_path(name: str) -> Path:
-    """The model file of an agent controller: ``ALGO:NAME`` of a bundled agent, else
-    ``ALGO:PATH`` (a ``.zip`` suffix may be left out); see
-    :func:`balance_env.agents.loading.agent_model_path`."""
-    return _agents().loading.agent_model_path(name.partition(":")[2])
+def is_agent(name) -> bool:
+    """Whether ``name`` is a learned policy's name (``PREFIX:REST`` of a registered
+    policy loader, e.g. ``ppo:PATH`` or ``ppo:NAME``)."""
+    return is_policy_name(name)
 
 
 def agent_fingerprint(name: str) -> str:
-    """SHA-256 (16 hex digits) of the files that decide an agent's actions: the model,
-    its VecNormalize statistics and its run's ``config.yml`` (those that exist).  A
-    retrained agent under the same name gets another fingerprint."""
-    path = agent_path(name)
-    files = _agents().files
-    # the .pkl where there is one (so that an agent's fingerprint did not change when its
-    # .npz was added beside it), else the .npz
-    stats = files.find_companion(path, "vecnormalize")[0] or files.find_companion(path, "vecnormalize", "npz")[0]
-    h = hashlib.sha256()
-    for p in (path, stats, files.find_run_config(path)):
-        if p is not None and Path(p).is_file():
-            h.update(Path(p).name.encode())
-            h.update(Path(p).read_bytes())
-    return h.hexdigest()[:16]
+    """A short hash of what decides a learned policy's actions (for ``ppo:`` / ``sac:``:
+    SHA-256, 16 hex digits, of the model, its VecNormalize statistics and its run's
+    ``config.yml``), from the name's loader.  A retrained agent under the same name gets
+    another fingerprint."""
+    return policy_loader(name).fingerprint(name)
 
 
 def bundled_controllers(suite: str | None = None) -> list[str]:
-    """``ALGO:NAME`` of every bundled agent, sorted by name; with ``suite``, only those
-    trained on that suite's pattern (Stand ids for the stand-* suites, Walk ids for the
-    walk-* suites; all for the envelope)."""
-    import yaml
-
-    out = []
-    for name, model in sorted(_bundled().items()):
-        cfg_path = model.parent / "config.yml"
-        cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.is_file() else {}
-        env_id = str(cfg.get("env_id", ""))
-        if suite is not None and suite != "envelope":
-            if ("Stand" if suite.startswith("stand") else "Walk") not in env_id:
-                continue
-        out.append(f"{cfg.get('algo', 'ppo')}:{name}")
-    return out
+    """The names of the policies that come with the registered loaders (``ALGO:NAME`` of
+    every bundled agent), sorted by name; with ``suite``, only those meant for that suite
+    (trained on its pattern: Stand ids for the stand-* suites, Walk ids for the walk-*
+    suites; all for the envelope)."""
+    out: list[str] = []
+    seen: set[int] = set()
+    for loader in policy_loaders().values():
+        if id(loader) not in seen:  # one loader may serve several prefixes
+            seen.add(id(loader))
+            out += [n for n in loader.bundled(suite) if n not in out]
+    return sorted(out, key=lambda n: n.partition(":")[2])
 
 
-def _check_model_zip(name: str, path: Path) -> None:
-    """Open an SB3 model archive and read its data (CRC of every member, the JSON
-    ``data`` entry) without importing torch: a corrupt file fails here, up front."""
-    try:
-        with zipfile.ZipFile(path) as z:
-            bad = z.testzip()
-            if bad is not None:
-                raise BalanceEnvValueError(f"{path}: corrupt member {bad!r} (controller {name!r})")
-            names = z.namelist()
-            if "data" not in names or "policy.pth" not in names:
-                raise BalanceEnvValueError(f"{path} is not an SB3 model: it lacks 'data'/'policy.pth' "
-                                           f"(has {names[:6]}; controller {name!r})")
-            json.loads(z.read("data"))
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError, UnicodeDecodeError) as exc:
-        if isinstance(exc, BalanceEnvValueError):
-            raise
-        raise BalanceEnvValueError(f"{path} is not a readable SB3 model zip ({type(exc).__name__}: {exc}; "
-                                   f"controller {name!r})") from exc
+def _unknown(name: str) -> BalanceEnvValueError:
+    known = [*controller_names(), *(f"{p}:PATH" for p in policy_loaders())]
+    return BalanceEnvValueError(f"unknown controller {name!r}; known: {', '.join(known)}")
 
 
 def check_controller(name: str, action_mode: str | None = None) -> None:
-    """Raise a clear error for an unknown controller name, a missing agent file, an
-    unreadable model archive, a model that says nothing of its action mode (no
-    ``config.yml``, no rl-zoo3 ``args.yml``) when ``action_mode`` is not given either, or
-    (unless trusted: ``BALANCE_ENV_TRUST_AGENT=1``) VecNormalize statistics that the safe
-    loader refuses (a ``.pkl`` that refers to anything but statistics).  Cheap: no model
-    is loaded (no torch)."""
+    """Raise a clear error for an unknown controller name or, for a learned policy's
+    name, whatever its loader's up-front check finds (for ``ppo:`` / ``sac:``: a
+    missing agent file, an unreadable model archive, a model that says nothing of its
+    action mode when ``action_mode`` is not given either, VecNormalize statistics that
+    the safe loader refuses, the rl extra missing).  Cheap: no model is loaded."""
     if not isinstance(name, str):
         raise BalanceEnvTypeError(f"a controller must be a string, got {type(name).__name__}")
     if name in CONTROLLERS or name == "joint_residual":
         return
-    if is_agent(name):
-        if not name.partition(":")[2]:
-            raise BalanceEnvValueError(f"controller {name!r} has no model path after the ':'")
-        path = agent_path(name)
-        if not path.is_file():
-            raise BalanceEnvFileError(f"agent file not found: {path} (controller {name!r}; a bundled agent is "
-                                      f"ALGO:NAME, else ALGO:PATH to a model.zip)")
-        _check_model_zip(name, path)
-        files = _agents().files
-        if action_mode is None and files.find_run_config(path) is None and files.zoo_params_dir(path) is None:
-            raise BalanceEnvValueError(f"{path}: no config.yml beside it or above it and no rl-zoo3 args.yml "
-                                       f"(controller {name!r}); give the model's action mode "
-                                       f"(--agent-action-mode) and env kwargs (--agent-env-kwargs)")
-        safeload = _agents().safeload
-        stats, _ = files.find_vecnormalize(path)
-        if stats is not None and not safeload.trusted():
-            safeload.read_obs_normalization(stats)  # a refused pickle fails here, before any episode
+    if is_policy_name(name):
+        policy_loader(name).check(name, action_mode)
         return
-    raise BalanceEnvValueError(f"unknown controller {name!r}; known: {', '.join(controller_names())}, "
-                               f"{', '.join(a + ':PATH' for a in AGENT_ALGOS)}")
+    raise _unknown(name)
 
 
 # ---------------------------------------------------------------------- episodes
@@ -251,22 +183,13 @@ def _run_analytic(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], 
     return mon.result(res.fell, round(res.time_of_fall, 3) if res.fell else None, res.unstable)
 
 
-def _load_agent(name: str, action_mode: str | None, env_kwargs: dict | None):
-    algo = name.partition(":")[0]
-    kw: dict[str, Any] = {}
-    if action_mode is not None:
-        kw["action_mode"] = action_mode
-    if env_kwargs is not None:
-        kw["env_kwargs"] = dict(env_kwargs)
-    return _agents().load_agent(f"{algo}:{agent_path(name)}", **kw)
-
-
-def _run_env(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], on_check: CheckHook | None,
-             action_mode: str | None, agent_env_kwargs: dict | None) -> dict:
-    if name == "joint_residual":
-        agent, env_kwargs = None, {"action_mode": "joint_residual"}
+def _run_env(name: str, policy: Policy | None, sc: Scenario, spec: RobotSpec, pushes: list[dict],
+             on_check: CheckHook | None) -> dict:
+    """The episode in the env: ``policy`` acting (None: ``joint_residual``'s zero action)."""
+    agent = policy
+    if agent is None:
+        env_kwargs = {"action_mode": "joint_residual"}
     else:
-        agent = _load_agent(name, action_mode, agent_env_kwargs)
         # the id's registered arguments first (e.g. the -v2 ids' observation extras), then the run's
         registered = dict(gym.spec(agent.env_id).kwargs) if agent.env_id in gym.registry else {}
         env_kwargs = {**registered, **agent.env_kwargs}
@@ -301,26 +224,40 @@ def _run_env(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], on_ch
             return mon.result(bool(term), round(env.sim.time, 3) if term else None, False)
 
 
-def run_episode(controller: str, sc: Scenario, spec: RobotSpec | None = None,
+def run_episode(controller: str | Policy, sc: Scenario, spec: RobotSpec | None = None,
                 impulse_scale: float | None = None, *, action_mode: str | None = None,
                 env_kwargs: dict | None = None, on_check: CheckHook | None = None) -> dict:
     """Run one scenario with one controller; returns the episode's metrics.
 
-    ``impulse_scale`` (envelope search) replaces the pushes' magnitude, in N·s.
-    ``action_mode`` and ``env_kwargs`` (agents only) describe a model saved without
-    this project's ``config.yml`` (e.g. one rl-baselines3-zoo trained); they are handed
-    to :func:`balance_env.agents.load_agent`.  ``on_check(sim)`` is called at every fall
-    check (every 10 ms, after the period's last tick), e.g. to record the trajectory."""
+    ``controller``: a name (:func:`controller_names`, or a learned policy's
+    ``PREFIX:REST``, loaded through :func:`balance_env.policies.load_policy`), or a
+    :class:`~balance_env.policies.Policy` object (``predict``, ``env_id``,
+    ``action_mode``, ``env_kwargs``).  ``impulse_scale`` (envelope search) replaces the
+    pushes' magnitude, in N·s.  ``action_mode`` and ``env_kwargs`` (policy names only)
+    describe a model saved without them (e.g. one rl-baselines3-zoo trained); they are
+    handed to the name's loader.  ``on_check(sim)`` is called at every fall check (every
+    10 ms, after the period's last tick), e.g. to record the trajectory."""
     spec = spec or hoap1()
-    if (action_mode is not None or env_kwargs is not None) and not is_agent(controller):
+    by_name = isinstance(controller, str)
+    if (action_mode is not None or env_kwargs is not None) and not (by_name and is_agent(controller)):
         raise BalanceEnvValueError(f"action_mode/env_kwargs apply to agents (ALGO:PATH) only, not to {controller!r}")
     pushes = [dict(p) for p in sc.pushes]
     if impulse_scale is not None:
         for p in pushes:
             p["impulse"] = [impulse_scale * np.cos(p["direction"]), impulse_scale * np.sin(p["direction"]), 0.0]
+    if not by_name:
+        if not isinstance(controller, Policy):
+            raise BalanceEnvTypeError(f"a controller is a name or a policy (predict, env_id, action_mode, "
+                                      f"env_kwargs), got {type(controller).__name__}")
+        return _run_env(repr(controller), controller, sc, spec, pushes, on_check)
     if controller in CONTROLLERS:
         return _run_analytic(controller, sc, spec, pushes, on_check)
-    return _run_env(controller, sc, spec, pushes, on_check, action_mode, env_kwargs)
+    if controller == "joint_residual":
+        return _run_env(controller, None, sc, spec, pushes, on_check)
+    if not is_agent(controller):
+        raise _unknown(controller)
+    policy = load_policy(controller, action_mode=action_mode, env_kwargs=env_kwargs)
+    return _run_env(controller, policy, sc, spec, pushes, on_check)
 
 
 def envelope_search(controller: str, sc: Scenario, spec: RobotSpec | None = None,
