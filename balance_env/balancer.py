@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._jit import njit
+from .constants import G, tick_or
 from .errors import BalanceEnvValueError
 from .options import real
 from .pattern import PatternSample, standing_pattern
@@ -180,13 +181,14 @@ class Balancer:
     while guarded.
     """
 
-    def __init__(self, spec: RobotSpec, config: BalancerConfig | None = None, *, model=None, dt: float = 0.001):
+    def __init__(self, spec: RobotSpec, config: BalancerConfig | None = None, *, model=None, dt: float | None = None):
         self.spec = spec
         self.config = config = config or BalancerConfig()
         if config.com_frame not in ("support_sole", "world"):
-            raise ValueError(f"com_frame must be 'support_sole' or 'world', got {config.com_frame!r}")
+            raise BalanceEnvValueError(f"com_frame must be 'support_sole' or 'world', got {config.com_frame!r}")
         if config.velocity_source not in ("reference", "measured"):
-            raise ValueError(f"velocity_source must be 'reference' or 'measured', got {config.velocity_source!r}")
+            raise BalanceEnvValueError(f"velocity_source must be 'reference' or 'measured', "
+                                       f"got {config.velocity_source!r}")
         self._sole_frame = config.com_frame == "support_sole"
         self._need_polygon = config.clamp_zmp or config.contact_guard
         if isinstance(config.joints, str):
@@ -219,9 +221,9 @@ class Balancer:
         self._obs_limit = float(config.zmp_correction_limit)
         self._last_com_vel = None
         self._need_polygon = self._need_polygon or self._zmp_obs is not None
-        self._min_force = 0.5 * spec.total_mass * 9.81
-        self._dt = float(dt)
-        self.phase1 = ReferentialCOG(spec.total_mass, self.nominal_gains, dt,
+        self._min_force = 0.5 * spec.total_mass * G
+        self._dt = float(tick_or(dt))
+        self.phase1 = ReferentialCOG(spec.total_mass, self.nominal_gains, self._dt,
                                      clamp=config.clamp_zmp, velocity_source=config.velocity_source)
         weights = np.ones(spec.n_joints) if config.weights is None else np.asarray(config.weights, dtype=float)
         self.nominal_weights = weights
@@ -286,7 +288,7 @@ class Balancer:
                     # cart-table: x_Z = x_G - (z_G - z_Z) ẍ_G / g, with ẍ_G from the sensed COG velocity
                     acc = (vel[:2] - self._last_com_vel[:2]) / self._dt
                     h = float(com[2] - meas.zmp[2])
-                    expected = com[:2] + self._zmp_obs.offset - (h / 9.81) * acc
+                    expected = com[:2] + self._zmp_obs.offset - (h / G) * acc
                     self._zmp_obs.correct(np.asarray(meas.zmp[:2]) - expected, self._dt)
                     if self._obs_limit > 0.0:
                         norm = float(np.hypot(self._zmp_obs.offset[0], self._zmp_obs.offset[1]))

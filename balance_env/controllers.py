@@ -53,6 +53,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .balancer import Balancer, BalancerConfig
+from .constants import tick_or
 from .errors import BalanceEnvValueError
 from .options import real
 from .pattern import PatternSample
@@ -124,10 +125,10 @@ class OffsetFilter:
     all-zero offset leaves ``s`` exactly zero, so a zero action stays the pure method bit
     for bit.  Other attributes are the inner controller's."""
 
-    def __init__(self, inner: Controller, tau: float, dt: float = 0.001):
+    def __init__(self, inner: Controller, tau: float, dt: float | None = None):
         self.inner = inner
         self.tau = real(tau, "action_filter", lo=0.0, lo_open=True, unit="s")
-        self._alpha = min(1.0, dt / self.tau)
+        self._alpha = min(1.0, tick_or(dt) / self.tau)
         self._state: np.ndarray | None = None
 
     def reset(self, meas: Measurement, sample: PatternSample) -> None:

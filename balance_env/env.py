@@ -56,6 +56,7 @@ import numpy as np
 from gymnasium.wrappers import TimeLimit as _TimeLimit
 
 from .actions import ACTION_MODES, ActionMode, make_action_mode
+from .constants import TICK
 from .controllers import CONTROLLERS, Controller, OffsetFilter, make_controller
 from .errors import BalanceEnvError, BalanceEnvRuntimeError, BalanceEnvTypeError, BalanceEnvValueError, did_you_mean
 from .observations import OBS_CLIP, OBSERVATION_EXTRAS, OBSERVATION_SCALES, ObservationLayout
@@ -81,7 +82,6 @@ ENV_VERSION = 2
 2 = the realistic default world (:data:`balance_env.world.REALISTIC_WORLD`: creep-free
 contact, estimated COG) and the observation extras."""
 
-_TICK = 0.001
 _RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
 _OFFSET_MODES = ("joint_offset", "residual_joint_offset", "joint_residual")
 
@@ -319,11 +319,11 @@ class BalanceEnv(gym.Env):
     @staticmethod
     def _period_of(control_period) -> tuple[int, float]:
         period = real(control_period, "control_period", lo=0.0, lo_open=True, unit="s")
-        n_sub = int(round(period / _TICK))
-        if n_sub < 1 or abs(n_sub * _TICK - period) > 1e-9:
-            raise BalanceEnvValueError(f"control_period must be a positive multiple of {_TICK} s, "
+        n_sub = int(round(period / TICK))
+        if n_sub < 1 or abs(n_sub * TICK - period) > 1e-9:
+            raise BalanceEnvValueError(f"control_period must be a positive multiple of {TICK} s, "
                                        f"got {control_period!r}")
-        return n_sub, n_sub * _TICK
+        return n_sub, n_sub * TICK
 
     # ------------------------------------------------------------------ Gymnasium conventions
     @property

@@ -21,6 +21,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from .constants import tick_or
+from .errors import BalanceEnvValueError
 from .kinematics import forward_kinematics
 from .pattern import SUPPORT_PHASES
 from .robot_spec import RobotSpec
@@ -64,13 +66,13 @@ class Footstep(NamedTuple):
 def _positive(name: str, value: float) -> float:
     value = float(value)
     if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be a finite positive number, got {value!r}")
+        raise BalanceEnvValueError(f"{name} must be a finite positive number, got {value!r}")
     return value
 
 
 def _side_index(side: str) -> int:
     if side not in SIDES:
-        raise ValueError(f"footstep side must be 'right' or 'left', got {side!r}")
+        raise BalanceEnvValueError(f"footstep side must be 'right' or 'left', got {side!r}")
     return SIDES.index(side)
 
 
@@ -105,19 +107,20 @@ class FootstepPlan:
         _positive("initial_ds", self.initial_ds)
         _positive("final_ds", self.final_ds)
         if not (math.isfinite(self.ds_fraction) and 0.0 < self.ds_fraction < 1.0):
-            raise ValueError(f"ds_fraction must lie in (0, 1), got {self.ds_fraction!r}")
+            raise BalanceEnvValueError(f"ds_fraction must lie in (0, 1), got {self.ds_fraction!r}")
         if len(self.start) != 2 or tuple(f.side for f in self.start) != SIDES:
-            raise ValueError(f"start must be the (right, left) sole poses, got {self.start!r}")
+            raise BalanceEnvValueError(f"start must be the (right, left) sole poses (two Footsteps, sides 'right' "
+                                       f"then 'left'), got {self.start!r}")
         if not self.steps:
-            raise ValueError("a footstep plan needs at least one step")
+            raise BalanceEnvValueError(f"a footstep plan needs at least one step, got steps={self.steps!r}")
         for k, step in enumerate((*self.start, *self.steps)):
             _side_index(step.side)
             if not np.all(np.isfinite(step.pose)):
-                raise ValueError(f"footstep {k} has a non-finite pose: {step!r}")
+                raise BalanceEnvValueError(f"footstep {k} has a non-finite pose (x, y, yaw must be finite): {step!r}")
         for k in range(1, len(self.steps)):
             if self.steps[k].side == self.steps[k - 1].side:
-                raise ValueError(f"steps {k - 1} and {k} both swing the {self.steps[k].side} foot; "
-                                 "sides must alternate")
+                raise BalanceEnvValueError(f"steps {k - 1} and {k} both swing the {self.steps[k].side} foot; "
+                                           "sides must alternate")
 
     # ------------------------------------------------------------------ timing
     @property
@@ -187,9 +190,9 @@ class FootstepPlan:
         the frame.  The last step of either kind lands beside the other foot."""
         if int(n_steps) != n_steps or n_steps < 2 or (closing and n_steps % 2):
             kind = "an even number ≥ 2" if closing else "an integer ≥ 2"
-            raise ValueError(f"n_steps must be {kind}, got {n_steps!r}")
+            raise BalanceEnvValueError(f"n_steps must be {kind}, got {n_steps!r}")
         if not np.all(np.isfinite(stride)):
-            raise ValueError(f"step sizes must be finite, got {stride!r}")
+            raise BalanceEnvValueError(f"step sizes (x, y, yaw) must be finite, got {stride!r}")
         start = standing_footsteps(spec)
         lead = _side_index(first_swing)
         body = np.array([0.5 * (start[0].x + start[1].x), 0.5 * (start[0].y + start[1].y),
@@ -267,15 +270,16 @@ def _gap(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def check_footprints(plan: FootstepPlan, half_extents: np.ndarray, min_gap: float = 0.002) -> None:
-    """Raise ``ValueError`` if a landing sole comes within ``min_gap`` of the support sole."""
+    """Raise :class:`~balance_env.errors.BalanceEnvValueError` if a landing sole comes within
+    ``min_gap`` (m) of the support sole."""
     feet = np.array([f.pose for f in plan.start])
     for k, step in enumerate(plan.steps):
         s = _side_index(step.side)
         feet[s] = step.pose
         gap = _gap(_footprint(feet[0], half_extents[0]), _footprint(feet[1], half_extents[1]))
         if gap < min_gap:
-            raise ValueError(f"step {k} ({step.side} foot to {step.pose.round(4).tolist()}) leaves the soles "
-                             f"{gap * 1e3:.1f} mm apart (at least {min_gap * 1e3:.1f} mm needed)")
+            raise BalanceEnvValueError(f"step {k} ({step.side} foot to {step.pose.round(4).tolist()}) leaves the soles "
+                                       f"{gap * 1e3:.1f} mm apart (at least {min_gap * 1e3:.1f} mm needed)")
 
 
 # ====================================================================== profiles
@@ -360,9 +364,10 @@ def _phases(plan: FootstepPlan, dt: float, zmp_inset: float) -> list[_Phase]:
     return phases
 
 
-def plan_trajectories(plan: FootstepPlan, *, dt: float = 0.001, clearance: float = 0.02,
+def plan_trajectories(plan: FootstepPlan, *, dt: float | None = None, clearance: float = 0.02,
                       zmp_inset: float = ZMP_INSET) -> PlanTrajectories:
-    """Sample ``plan`` every ``dt``: support phases, sole poses and the reference ZMP.
+    """Sample ``plan`` every ``dt`` (s; ``None``: the control tick,
+    :data:`balance_env.constants.TICK`): support phases, sole poses and the reference ZMP.
 
     The swing foot moves in ``(x, y, yaw)`` by :func:`smoothstep` and rises by
     ``clearance ·`` :func:`swing_bump`; the reference ZMP sits in single support at the
@@ -370,6 +375,7 @@ def plan_trajectories(plan: FootstepPlan, *, dt: float = 0.001, clearance: float
     :func:`smoothstep` between two such points in double support (so it stays inside
     the support polygon: every point of the segment between two points of the hull is
     at least as far inside it as its shallower end)."""
+    dt = tick_or(dt)
     _positive("dt", dt)
     _positive("clearance", clearance)
     phases = _phases(plan, dt, zmp_inset)

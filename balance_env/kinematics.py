@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from ._jit import njit
+from .errors import BalanceEnvValueError
 from .robot_spec import RobotSpec
 
 __all__ = [
@@ -76,7 +77,7 @@ def _side(support: str) -> int:
         return 0
     if support == "left":
         return 1
-    raise ValueError(f"support foot must be 'right' or 'left', got {support!r}")
+    raise BalanceEnvValueError(f"support foot must be 'right' or 'left', got {support!r}")
 
 
 def com_position(spec: RobotSpec, data: mujoco.MjData) -> np.ndarray:
@@ -158,7 +159,7 @@ def rotation_error(R_des: np.ndarray, R_cur: np.ndarray) -> np.ndarray:
     a = np.asarray(R_des, dtype=float)
     b = np.asarray(R_cur, dtype=float)
     if a.size != 9 or b.size != 9:
-        raise ValueError(f"rotation matrices must be 3×3 (or 9 numbers), got shapes {a.shape} and {b.shape}")
+        raise BalanceEnvValueError(f"rotation matrices must be 3×3 (or 9 numbers), got shapes {a.shape} and {b.shape}")
     return rotation_error_kernel(a.reshape(3, 3), b.reshape(3, 3))
 
 

@@ -29,6 +29,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from .constants import TICK
 from .errors import BalanceEnvFileError
 from .posture import standing_posture
 from .robot_spec import RobotSpec, RobotSpecError, freeze
@@ -102,7 +103,7 @@ def from_mjspec(mjspec: mujoco.MjSpec, *, trunk: str, feet: tuple[str, str],
         if b not in body_names:
             raise RobotSpecError(
                 f"body {b!r} not in the MJCF; bodies are: {', '.join(n for n in body_names if n)}")
-    mjspec.option.timestep = 0.001
+    mjspec.option.timestep = TICK
     mjspec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
 
     # floor

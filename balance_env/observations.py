@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .constants import G
 from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .pattern import SUPPORT_PHASES, Pattern
 from .robot import RobotSpec
@@ -130,7 +131,7 @@ class ObservationLayout:
         o[s["joint_vel"]] = meas.dtheta / sc["joint_vel"]
         forces = np.concatenate([sim.data.sensordata[a] for a in spec.fsr_adr]) if spec.fsr_adr[0].size \
             else meas.sole_force
-        o[s["sole_forces"]] = forces / (spec.total_mass * 9.81)
+        o[s["sole_forces"]] = forces / (spec.total_mass * G)
         sup = np.zeros(3)
         sup[SUPPORT_PHASES.index(sample.support)] = 1.0
         o[s["support"]] = sup

@@ -16,6 +16,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from .constants import G, tick_or
+from .errors import BalanceEnvFileError, BalanceEnvValueError
 from .fileio import atomic_file
 from .robot_spec import RobotSpec
 
@@ -25,7 +27,6 @@ __all__ = ["SUPPORT_PHASES", "SUPPORT_CONTACT", "FootTargets", "PatternSample", 
 SUPPORT_PHASES = ("double", "right", "left")
 #: Soles in contact, ``(right, left)``, for each support phase.
 SUPPORT_CONTACT = {"double": (True, True), "right": (True, False), "left": (False, True)}
-G = 9.81
 
 
 class FootTargets(NamedTuple):
@@ -70,13 +71,14 @@ class Pattern:
     def __post_init__(self):
         T = len(self.theta)
         if T == 0:
-            raise ValueError("a pattern needs at least one sample")
+            raise BalanceEnvValueError("a pattern needs at least one sample, got theta with 0 rows")
         shapes = dict(com=(T, 3), zmp=(T, 3), fz=(T,), support=(T,), foot_pos=(T, 2, 3), foot_rot=(T, 2, 3, 3))
         for k, shp in shapes.items():
             if np.shape(getattr(self, k)) != shp:
-                raise ValueError(f"pattern field {k!r} has shape {np.shape(getattr(self, k))}, expected {shp}")
+                raise BalanceEnvValueError(f"pattern field {k!r} has shape {np.shape(getattr(self, k))}, "
+                                           f"expected {shp}")
         if self.end not in ("hold", "loop"):
-            raise ValueError(f"pattern end must be 'hold' or 'loop', got {self.end!r}")
+            raise BalanceEnvValueError(f"pattern end must be 'hold' or 'loop', got {self.end!r}")
         for f in ("theta", "com", "zmp", "fz", "support", "foot_pos", "foot_rot"):
             getattr(self, f).setflags(write=False)
         object.__setattr__(self, "_memo", [None, None])
@@ -155,18 +157,21 @@ class Pattern:
     def load(cls, path: str | Path) -> Pattern:
         path = Path(path)
         if not path.is_file():
-            raise FileNotFoundError(f"pattern file not found: {path}")
+            raise BalanceEnvFileError(f"pattern file not found: {path}")
         try:
             with np.load(path, allow_pickle=False) as z:
                 return cls(dt=float(z["dt"]), theta=z["theta"], com=z["com"], zmp=z["zmp"], fz=z["fz"],
                            support=z["support"], foot_pos=z["foot_pos"], foot_rot=z["foot_rot"],
                            end=str(z["end"]), joint_names=tuple(str(s) for s in z["joint_names"]))
         except (KeyError, ValueError, OSError, EOFError) as exc:
-            raise ValueError(f"{path} is not a valid pattern file: {exc}") from exc
+            raise BalanceEnvValueError(f"{path} is not a valid pattern file (an .npz written by Pattern.save): "
+                                       f"{exc}") from exc
 
 
-def standing_pattern(spec: RobotSpec, dt: float = 0.001) -> Pattern:
-    """The standing posture held: one sample, held forever."""
+def standing_pattern(spec: RobotSpec, dt: float | None = None) -> Pattern:
+    """The standing posture held: one sample, held forever; ``dt`` (s) its period
+    (``None``: the control tick, :data:`balance_env.constants.TICK`), the vertical force
+    ``m g`` (:data:`balance_env.constants.G`)."""
     model = spec.make_model()
     data = mujoco.MjData(model)
     data.qpos[:] = spec.stand_qpos
@@ -176,7 +181,7 @@ def standing_pattern(spec: RobotSpec, dt: float = 0.001) -> Pattern:
     sids = list(spec.sole_site_ids)
     zmp = np.array([com[0], com[1], float(np.mean(data.site_xpos[sids, 2]))])
     return Pattern(
-        dt=dt,
+        dt=tick_or(dt),
         theta=spec.stand_joint_angles[None].copy(),
         com=com[None],
         zmp=zmp[None],

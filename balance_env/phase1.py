@@ -41,11 +41,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ._jit import njit
+from .constants import G, tick_or
+from .errors import BalanceEnvValueError
 from .support import ConvexPolygon, clamp_to_polygon
 
 __all__ = ["PendulumGains", "Phase1Output", "ReferentialCOG"]
-
-G = 9.81
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,7 +60,8 @@ class PendulumGains:
         for name in ("kp", "kd"):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v < 0):
-                raise ValueError(f"{name} must be 3 finite non-negative gains (x, y, z), got {getattr(self, name)!r}")
+                raise BalanceEnvValueError(f"{name} must be 3 finite non-negative gains (x, y, z), "
+                                           f"got {getattr(self, name)!r}")
 
     @classmethod
     def critically_damped(cls, com_height: float, *, ratio: float = 2.0, kz: float = 400.0) -> PendulumGains:
@@ -104,7 +105,7 @@ class ReferentialCOG:
         self,
         mass: float,
         gains: PendulumGains,
-        dt: float = 0.001,
+        dt: float | None = None,
         *,
         clamp: bool = False,
         zmp_margin: float = 0.005,
@@ -113,9 +114,10 @@ class ReferentialCOG:
         g: float = G,
     ):
         if velocity_source not in ("reference", "measured"):
-            raise ValueError(f"velocity_source must be 'reference' or 'measured', got {velocity_source!r}")
+            raise BalanceEnvValueError(f"velocity_source must be 'reference' or 'measured', got {velocity_source!r}")
+        dt = tick_or(dt)
         if not (mass > 0 and dt > 0):
-            raise ValueError(f"mass and dt must be positive, got mass={mass}, dt={dt}")
+            raise BalanceEnvValueError(f"mass (kg) and dt (s) must be positive, got mass={mass!r}, dt={dt!r}")
         self.mass = float(mass)
         self.dt = float(dt)
         self.g = float(g)
@@ -142,7 +144,8 @@ class ReferentialCOG:
         if kp_scale.shape != (3,) or kd_scale.shape != (3,) or not (
                 np.isfinite(kp_scale).all() and np.isfinite(kd_scale).all()
                 and (kp_scale >= 0).all() and (kd_scale >= 0).all()):
-            raise ValueError(f"gain scales must be 3 finite non-negative numbers each, got {kp_scale!r}, {kd_scale!r}")
+            raise BalanceEnvValueError(f"gain scales must be 3 finite non-negative numbers each, "
+                                       f"got kp_scale={kp_scale!r}, kd_scale={kd_scale!r}")
         self._scales = (kp_scale, kd_scale)
         self.K = self._kp * kp_scale * self.dt * self.dt
         self.D = self._kd * kd_scale * self.dt
@@ -177,8 +180,8 @@ class ReferentialCOG:
         if not ok:
             com, com_cmd, zmp_cmd = (np.asarray(v, dtype=float) for v in (com, com_cmd, zmp_cmd))
             if not com.shape == com_cmd.shape == zmp_cmd.shape == (3,):
-                raise ValueError(f"com, com_cmd and zmp_cmd must have shape (3,), got {com.shape}, "
-                                 f"{com_cmd.shape} and {zmp_cmd.shape}")
+                raise BalanceEnvValueError(f"com, com_cmd and zmp_cmd must have shape (3,), got {com.shape}, "
+                                           f"{com_cmd.shape} and {zmp_cmd.shape}")
         fz_cmd = float(fz_cmd)
         carried = self.dx if self.velocity_source == "reference" else com - self._last_com
         clamped = False
@@ -189,7 +192,8 @@ class ReferentialCOG:
             err, zmp_ref, fz_ref, zeta = _reference(com, com_cmd, zmp_cmd, fz_cmd, self.K, self.D, self.err,
                                                     self.mass, self.dt)
             if polygon is None:
-                raise ValueError("the clamped phase 1 needs the support polygon")
+                raise BalanceEnvValueError("the clamped phase 1 (clamp=True) needs the support polygon; "
+                                           "got polygon=None")
             if isinstance(polygon, ConvexPolygon):
                 zc = polygon.clamp(zmp_ref[:2], self.zmp_margin)
             else:

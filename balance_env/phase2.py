@@ -40,6 +40,7 @@ import mujoco
 import numpy as np
 
 from ._jit import BoundViews, njit
+from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .kinematics import _side as _side_index
 from .kinematics import forward_kinematics, rotation_error_kernel
 from .pattern import FootTargets
@@ -95,7 +96,7 @@ class WholeBodySolver(BoundViews):
         n = spec.n_joints
         self.joints = np.arange(n) if joints is None else np.asarray(joints, dtype=int)
         if self.joints.size == 0 or np.any(self.joints < 0) or np.any(self.joints >= n):
-            raise ValueError(f"joints must be a non-empty subset of 0..{n - 1}, got {joints!r}")
+            raise BalanceEnvValueError(f"joints must be a non-empty subset of 0..{n - 1}, got {joints!r}")
         self.set_weights(np.ones(n) if weights is None else weights)
         self.lo = spec.lower + limit_margin
         self.hi = spec.upper - limit_margin
@@ -128,7 +129,7 @@ class WholeBodySolver(BoundViews):
     def set_weights(self, weights: np.ndarray) -> None:
         w = np.asarray(weights, dtype=float)
         if w.shape != (self.spec.n_joints,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-            raise ValueError(f"weights must be {self.spec.n_joints} finite positive numbers, got {weights!r}")
+            raise BalanceEnvValueError(f"weights must be {self.spec.n_joints} finite positive numbers, got {weights!r}")
         self.w_inv = 1.0 / w
 
     def _jacobians(self, theta: np.ndarray, k: int) -> None:
@@ -162,7 +163,7 @@ class WholeBodySolver(BoundViews):
         k = _side_index(support)
         feet, (dx_com,) = _as_feet(feet), _as_arrays(dx_com)  # (an inspection call: not the 1 kHz path)
         if dx_com.shape != (3,):
-            raise ValueError(f"dx_com must have shape (3,), got {dx_com.shape}")
+            raise BalanceEnvValueError(f"dx_com must have shape (3,), got {dx_com.shape}")
         self._jacobians(theta, k)
         com_kin = _build_system(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b)
         return self.A, self.b, com_kin
@@ -190,8 +191,8 @@ class WholeBodySolver(BoundViews):
             dx_com, theta, theta_cmd_next = _as_arrays(dx_com, theta, theta_cmd_next)
             n = self.lo.shape
             if theta.shape != n or theta_cmd_next.shape != n or dx_com.shape != (3,):
-                raise ValueError(f"need theta and theta_cmd_next of shape {n} and dx_com of shape (3,), got "
-                                 f"{theta.shape}, {theta_cmd_next.shape} and {dx_com.shape}")
+                raise BalanceEnvValueError(f"need theta and theta_cmd_next of shape {n} and dx_com of shape (3,), got "
+                                           f"{theta.shape}, {theta_cmd_next.shape} and {dx_com.shape}")
         self._jacobians(theta, k)
         out = _solve_kernel(*self._kernel_args[k], feet.pos, feet.rot, k, dx_com, self.foot_gain, self.A, self.b,
                             theta, theta_cmd_next, self.w_inv, self.lo, self.hi, self._free, self.eps, self.max_damping)
@@ -204,14 +205,15 @@ def _as_arrays(*values) -> tuple[np.ndarray, ...]:
         try:
             out.append(np.ascontiguousarray(v, dtype=float))
         except (TypeError, ValueError) as exc:
-            raise TypeError(f"expected an array of numbers, got {v!r}") from exc
+            raise BalanceEnvTypeError(f"expected an array of numbers (float64-convertible), got {v!r}") from exc
     return tuple(out)
 
 
 def _as_feet(feet) -> FootTargets:
     pos, rot = _as_arrays(feet[0], feet[1])
     if pos.shape != (2, 3) or rot.shape != (2, 3, 3):
-        raise ValueError(f"feet must be positions (2, 3) and rotations (2, 3, 3), got {pos.shape} and {rot.shape}")
+        raise BalanceEnvValueError(f"feet must be positions (2, 3) and rotations (2, 3, 3), "
+                                   f"got {pos.shape} and {rot.shape}")
     return FootTargets(pos, rot)
 
 

@@ -26,12 +26,11 @@ from typing import NamedTuple
 import numpy as np
 import scipy.linalg
 
+from .constants import G, tick_or
+from .errors import BalanceEnvValueError
 from .footsteps import _positive
 
 __all__ = ["G", "PreviewController", "PreviewResult"]
-
-#: Gravity (m/s²).
-G = 9.81
 
 
 class PreviewResult(NamedTuple):
@@ -73,28 +72,30 @@ class PreviewController:
     closed_loop: np.ndarray
 
     @classmethod
-    def design(cls, com_height: float, *, dt: float = 0.001, horizon: float = 1.6, q_e: float = 1.0,
+    def design(cls, com_height: float, *, dt: float | None = None, horizon: float = 1.6, q_e: float = 1.0,
                q_x: float = 0.0, r: float = 1e-6, g: float = G) -> PreviewController:
         """Solve the Riccati equation (``scipy.linalg.solve_discrete_are``) and the
         preview gains for a COG ``com_height`` above the ground.
 
         Args:
             com_height: ``z_c`` (m).
-            dt: design and output period (s).
+            dt: design and output period (s); ``None``: the control tick
+                (:data:`balance_env.constants.TICK`).
             horizon: preview length (s); ``N = round(horizon / dt)`` gains.
             q_e: weight of the ZMP error (per tick).
             q_x: weight of the state increment ``Δx`` (all three components).
             r: weight of the jerk increment ``Δu``.
-            g: gravity (m/s²).
+            g: gravity (m/s²); the nominal model's :data:`balance_env.constants.G`.
         """
+        dt = tick_or(dt)
         for name, v in (("com_height", com_height), ("dt", dt), ("horizon", horizon), ("q_e", q_e), ("r", r),
                         ("g", g)):
             _positive(name, v)
         if not (math.isfinite(q_x) and q_x >= 0.0):
-            raise ValueError(f"q_x must be finite and non-negative, got {q_x!r}")
+            raise BalanceEnvValueError(f"q_x must be finite and non-negative, got {q_x!r}")
         n_preview = int(round(horizon / dt))
         if n_preview < 1:
-            raise ValueError(f"horizon {horizon!r} s is shorter than one period dt = {dt!r} s")
+            raise BalanceEnvValueError(f"horizon must be at least one period dt = {dt!r} s, got {horizon!r} s")
         A = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
         B = np.array([dt ** 3 / 6.0, 0.5 * dt * dt, dt])
         C = np.array([1.0, 0.0, -com_height / g])
@@ -134,7 +135,9 @@ class PreviewController:
         squeeze = ref.ndim == 1
         ref = ref[:, None] if squeeze else ref
         if ref.ndim != 2 or len(ref) == 0 or not np.all(np.isfinite(ref)):
-            raise ValueError(f"zmp_ref must be a finite (T,) or (T, k) array, got shape {np.shape(zmp_ref)}")
+            raise BalanceEnvValueError(f"zmp_ref must be a finite non-empty (T,) or (T, k) array, "
+                                       f"got shape {np.shape(zmp_ref)}"
+                                       + ("" if np.all(np.isfinite(ref)) else " with non-finite values"))
         origin = ref[0].copy()
         T, N = len(ref), len(self.gain_preview)
         padded = np.vstack([ref, np.repeat(ref[-1:], N, axis=0)]) - origin

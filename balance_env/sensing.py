@@ -58,6 +58,7 @@ import mujoco
 import numpy as np
 
 from ._jit import BoundViews
+from .constants import G
 from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .options import from_dict, real
 from .robot_spec import RobotSpec
@@ -235,7 +236,7 @@ class Sensor(BoundViews):
         self._estimated = config.mode == "estimated"
         self._data = mujoco.MjData(spec.nominal_model) if self._estimated else None
         self.observer = ZMPOffsetObserver(config.observer_tau) if config.observer == "zmp" else None
-        self._min_force = 0.5 * spec.total_mass * 9.81
+        self._min_force = 0.5 * spec.total_mass * G
         self._ix = measure_index(spec)
         self._world_data = None
         self._bind()

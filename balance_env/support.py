@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from ._jit import njit
+from .constants import G
+from .errors import BalanceEnvValueError
 
 __all__ = [
     "sole_corners",
@@ -100,11 +102,12 @@ def support_margin(sole_pos, sole_rot, half_extents, in_contact, p) -> float:
     contact = np.asarray(in_contact, dtype=bool)
     if pos.shape != (2, 3) or rot.shape != (2, 3, 3) or half.shape != (2, 2) or contact.shape != (2,) \
             or pt.shape[0] < 2:
-        raise ValueError(f"need sole_pos (2, 3), sole_rot (2, 3, 3), half_extents (2, 2), in_contact (2,) and a "
-                         f"point of 2 or 3 numbers; got {pos.shape}, {rot.shape}, {half.shape}, {contact.shape}, "
-                         f"{pt.shape}")
+        raise BalanceEnvValueError(f"need sole_pos (2, 3), sole_rot (2, 3, 3), half_extents (2, 2), in_contact (2,) "
+                                   f"and a point of 2 or 3 numbers; got {pos.shape}, {rot.shape}, {half.shape}, "
+                                   f"{contact.shape}, {pt.shape}")
     if not contact.any():
-        raise ValueError("no sole in contact: there is no support polygon")
+        raise BalanceEnvValueError(f"no sole in contact: there is no support polygon (in_contact="
+                                   f"{tuple(contact.tolist())}; at least one of (right, left) must be True)")
     return _support_margin(pos, rot, half, contact, pt)
 
 
@@ -127,7 +130,8 @@ def support_polygon(sole_pos, sole_rot, half_extents, in_contact=(True, True)) -
     """Support polygon (k, 2) of the soles flagged ``in_contact`` ((right, left))."""
     corners = [sole_corners(sole_pos[k], sole_rot[k], half_extents[k]) for k in range(2) if in_contact[k]]
     if not corners:
-        raise ValueError("no sole in contact: there is no support polygon")
+        raise BalanceEnvValueError(f"no sole in contact: there is no support polygon (in_contact="
+                                   f"{tuple(bool(c) for c in in_contact)}; at least one of (right, left) must be True)")
     return convex_hull(np.vstack(corners))
 
 
@@ -208,7 +212,8 @@ def ray_distance(poly: np.ndarray, origin: np.ndarray, direction: np.ndarray) ->
 
 
 def capture_impulse(poly: np.ndarray, com: np.ndarray, direction: np.ndarray, mass: float,
-                    g: float = 9.81, ground_z: float = 0.0) -> float:
-    """``J_cap`` (N·s) for a horizontal push along ``direction`` (method.md §6)."""
+                    g: float = G, ground_z: float = 0.0) -> float:
+    """``J_cap`` (N·s) for a horizontal push along ``direction`` (method.md §6); ``g``
+    the nominal model's gravity (m/s²)."""
     omega = np.sqrt(g / (com[2] - ground_z))
     return float(mass * omega * max(ray_distance(poly, com, direction), 0.0))

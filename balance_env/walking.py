@@ -43,6 +43,8 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from .constants import G, tick_or
+from .errors import BalanceEnvRuntimeError, BalanceEnvValueError
 from .footsteps import (
     _LEFT,
     SIDES,
@@ -64,7 +66,7 @@ from .footsteps import (
 from .ik import IKTargets, WholeBodyIK
 from .kinematics import forward_kinematics, rotation_error
 from .pattern import Pattern
-from .preview import G, PreviewController, PreviewResult
+from .preview import PreviewController, PreviewResult
 from .robot_spec import RobotSpec
 
 __all__ = [
@@ -114,7 +116,7 @@ def _check_limits(spec: RobotSpec, theta: np.ndarray, margin: float, dt: float) 
     clearance = np.minimum(theta - spec.lower, spec.upper - theta)
     if np.min(clearance) < margin:
         tick, joint = np.unravel_index(np.argmin(clearance), clearance.shape)
-        raise ValueError(
+        raise BalanceEnvValueError(
             f"the walk needs {spec.joint_names[joint]} at {np.rad2deg(theta[tick, joint]):.1f}° at "
             f"t = {tick * dt:.3f} s, within {np.rad2deg(margin):.0f}° of its limits "
             f"[{np.rad2deg(spec.lower[joint]):.0f}°, {np.rad2deg(spec.upper[joint]):.0f}°]; "
@@ -146,7 +148,8 @@ def _targets(stand_rot: np.ndarray, trunk_stand_rot: np.ndarray, traj: PlanTraje
 def _solve_ik(spec: RobotSpec, targets: _Targets, tol: float, max_iter: int,
               dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Full configurations (T, nq) tick by tick, each warm-started from the last; the
-    largest task error per tick (T,).  Raises ``RuntimeError`` if a tick does not converge.
+    largest task error per tick (T,).  Raises
+    :class:`~balance_env.errors.BalanceEnvRuntimeError` if a tick does not converge.
 
     The IK moves the floating base and the leg joints, pulled towards their standing
     angles; the arms keep theirs."""
@@ -164,8 +167,9 @@ def _solve_ik(spec: RobotSpec, targets: _Targets, tol: float, max_iter: int,
         qpos[i] = q
     if np.max(errors) > 1e-6:
         worst = int(np.argmax(errors))
-        raise RuntimeError(f"walking IK did not converge at t = {worst * dt:.3f} s "
-                           f"(task error {errors[worst]:.2e})")
+        raise BalanceEnvRuntimeError(f"walking IK did not converge at t = {worst * dt:.3f} s (task error "
+                                     f"{errors[worst]:.2e}, at most 1e-06 allowed; ik_tol={tol!r}, "
+                                     f"ik_max_iter={max_iter!r}): raise ik_max_iter or take smaller steps")
     return qpos, errors
 
 
@@ -203,7 +207,7 @@ def plan_walk(
     clearance: float = 0.02,
     zmp_inset: float = ZMP_INSET,
     swing_roll: float = 1.0,
-    dt: float = 0.001,
+    dt: float | None = None,
     horizon: float = 1.6,
     q_e: float = 1.0,
     r: float = 1e-6,
@@ -228,13 +232,14 @@ def plan_walk(
         limit_margin: the least distance (rad) every joint keeps from its limits.
     """
     plan = plan if plan is not None else FootstepPlan.forward(spec)
+    dt = tick_or(dt)
     _positive("dt", dt)
     if not 0.0 <= swing_roll <= 1.0:
-        raise ValueError(f"swing_roll must lie in [0, 1], got {swing_roll!r}")
+        raise BalanceEnvValueError(f"swing_roll must lie in [0, 1], got {swing_roll!r}")
     max_inset = float(np.min(spec.sole_half_extents[:, 1])) - 0.005
     if not 0.0 <= zmp_inset <= max_inset:
-        raise ValueError(f"zmp_inset must lie in [0, {max_inset:.4f}] m (5 mm inside the sole), "
-                         f"got {zmp_inset!r}")
+        raise BalanceEnvValueError(f"zmp_inset must lie in [0, {max_inset:.4f}] m (5 mm inside the sole), "
+                                   f"got {zmp_inset!r}")
     check_footprints(plan, spec.sole_half_extents)
     stand = _standing_data(spec)
     stand_pos, stand_rot = _standing_soles(stand, spec)
@@ -269,7 +274,7 @@ def walking_pattern(
     *,
     com_height: float | None = None,
     clearance: float = 0.02,
-    dt: float = 0.001,
+    dt: float | None = None,
     **options: float,
 ) -> Pattern:
     """A walking :class:`~balance_env.pattern.Pattern`, consistent in the cart-table model.
@@ -279,7 +284,8 @@ def walking_pattern(
         plan: the footsteps (default :meth:`FootstepPlan.forward`: 10 steps of 4 cm).
         com_height: COG height above the ground (m); default the standing COG's.
         clearance: swing-foot lift at mid-swing (m).
-        dt: the pattern period (s); the preview controller is designed at it.
+        dt: the pattern period (s; ``None``: the control tick,
+            :data:`balance_env.constants.TICK`); the preview controller is designed at it.
         options: ``zmp_inset`` (m), ``swing_roll``, ``horizon`` (s), ``q_e``, ``r``
             (preview weights), ``ik_tol``, ``ik_max_iter``, ``limit_margin`` (rad):
             see :func:`plan_walk`.
@@ -287,7 +293,7 @@ def walking_pattern(
     ``ᶜᵐᵈx_G`` is the preview-control COG at constant height, ``ᶜᵐᵈx_Z`` its cart-table
     ZMP (on the ground), ``ᶜᵐᵈf_z = m g``; ``ᶜᵐᵈθ`` reproduces the COG and both sole
     poses to the IK's tolerance at every tick and stays ``limit_margin`` inside the
-    joint limits (a ``ValueError`` otherwise).
+    joint limits (a :class:`~balance_env.errors.BalanceEnvValueError` otherwise).
     """
     return plan_walk(spec, plan, com_height=com_height, clearance=clearance, dt=dt, **options).pattern
 

@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._jit import njit
+from .errors import BalanceEnvValueError
 
 __all__ = ["WLSResult", "constrained_wls", "sr_damping", "wls_kernel"]
 
@@ -74,12 +75,12 @@ def constrained_wls(
     A = np.ascontiguousarray(A, dtype=float)
     b = np.ascontiguousarray(b, dtype=float)
     if ref.ndim != 1 or A.ndim != 2 or A.shape[1] != ref.shape[0] or b.shape != (A.shape[0],):
-        raise ValueError(
+        raise BalanceEnvValueError(
             f"shape mismatch: ref {ref.shape}, A {A.shape}, b {b.shape}; "
             "need A (k, n), ref (n,), b (k,)"
         )
     if w_inv.shape != ref.shape or not np.all(w_inv > 0):
-        raise ValueError(f"w_inv must be a positive vector of shape {ref.shape}, got {w_inv!r}")
+        raise BalanceEnvValueError(f"w_inv must be a positive vector of shape {ref.shape}, got {w_inv!r}")
     if A.shape[0] == 0:
         return WLSResult(ref.copy(), 0.0, 0.0)
     x, residual, damping = wls_kernel(ref, w_inv, A, b, eps, max_damping)

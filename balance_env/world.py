@@ -51,6 +51,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from .constants import G
 from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .options import finite_vector, from_dict, real, real_range
 from .robot_spec import RobotSpec
@@ -430,9 +431,11 @@ def _servo_nominal(spec: RobotSpec) -> tuple[float, float]:
     return float(kp[0]) if np.all(kp == kp[0]) else math.nan, float(kv[0]) if np.all(kv == kv[0]) else math.nan
 
 
-def floor_gravity(sample: WorldSample, t: float, g: float = 9.81) -> np.ndarray:
+def floor_gravity(sample: WorldSample, t: float, g: float = G) -> np.ndarray:
     """Gravity (m/s², floor frame) at time ``t`` (s): the slope plus ``min(rate·t, max)`` of
-    tilt, each a downhill gradient ``tan(angle)`` in its direction."""
+    tilt, each a downhill gradient ``tan(angle)`` in its direction.  ``g`` is the world
+    model's magnitude of gravity (:func:`build_model` and the simulation pass their
+    ``MjModel``'s; the default :data:`balance_env.constants.G` is the bundled MJCFs')."""
     ax = ay = 0.0
     if sample.slope_deg:
         k, d = math.tan(math.radians(sample.slope_deg)), math.radians(sample.slope_direction_deg)
