@@ -59,7 +59,7 @@ import gymnasium as gym
 import yaml
 
 import balance_env
-from balance_env.errors import BalanceEnvLockedError
+from balance_env.errors import BalanceEnvLockedError, did_you_mean
 
 from . import sweep as sweep_mod
 from .config import ConfigError, RunConfig, TrainingOptions, version_changes, versions
@@ -88,9 +88,15 @@ _TRAINING_FLAGS = ("eval_freq", "eval_episodes", "checkpoint_freq", "device", "t
                    "vec_env")
 
 
+def _prog_name() -> str:
+    """``train.py`` (or the wrapper's name) when run as a script, else the console script's name."""
+    name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return name if name.endswith(".py") else "balance-train"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="train.py", description=__doc__.split("\n\n")[0],
+        prog=_prog_name(), description=__doc__.split("\n\n")[0],
         epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("what to train")
     g.add_argument("--algo", choices=ALGO_NAMES, default=None, help="algorithm (default: ppo)")
@@ -173,7 +179,8 @@ def _env_spec(env_id: str) -> dict:
     try:
         spec = gym.spec(env_id)
     except Exception as exc:
-        raise ConfigError(f"unknown env id {env_id!r}: {exc}") from exc
+        hint = "" if "did you mean" in str(exc).lower() else did_you_mean(env_id, gym.registry)
+        raise ConfigError(f"unknown env id {env_id!r}: {exc}{hint}") from exc
     return {"kwargs": copy.deepcopy(spec.kwargs), "max_episode_steps": spec.max_episode_steps}
 
 
