@@ -12,11 +12,11 @@ prior import):
 Version 2 (:data:`ENV_VERSION`) simulates the realistic default world
 (:data:`balance_env.world.REALISTIC_WORLD`: the creep-free contact and the COG estimated
 through the nominal model, not the simulator's oracle) and observes the extras of
-:mod:`balance_env.observations`.  The older ids stay registered as they were, so that
-their agents and results keep meaning what they meant: ``-v1`` (issue 12's physical
-``world=`` options, the model's contact, oracle sensing, the base observation) and
-``-v0`` (the first release; its nominal world is bit-identical to ``-v1``'s).
-CHANGELOG.md says what differs.
+:mod:`balance_env.observations`.  The older ids stay registered unchanged, so that the
+agents trained on them and the results made with them keep their meaning: ``-v1`` and
+``-v0`` (registered with the same arguments) take the physical ``world=`` options, with
+the model's contact, oracle sensing and the base observation by default.  CHANGELOG.md
+says what differs between the versions.
 
 Layout (the method's block diagram, bottom to top):
 

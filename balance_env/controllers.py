@@ -27,8 +27,8 @@ name                              what it is
                                   the model error biases (estimated sensing)
 ``cog_jacobian_filtered``         the pure method, phase 1 fed the kinematic COG of its
                                   own ʳᵉᶠθ plus the sensed COG's deviation from it
-                                  low-passed (``tracking_filter=0.5`` s): its PD no longer
-                                  pumps the compliant servos' own mode, the stance sole
+                                  low-passed (``tracking_filter=0.5`` s): its PD does not
+                                  pump the compliant servos' own mode, the stance sole
                                   stays flat walking on soft servos (docs/diagnosis.md §5)
 ``cog_jacobian_robust``           every fix of docs/diagnosis.md together: relative
                                   height, half the derivative gain, the ZMP observer and

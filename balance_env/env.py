@@ -78,9 +78,11 @@ __all__ = ["ENV_VERSION", "BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_T
            "fit_time_limit"]
 
 ENV_VERSION = 2
-"""The registered ids' version (``HOAP1Stand-v2``): 1 = issue 12's physical world options;
-2 = the realistic default world (:data:`balance_env.world.REALISTIC_WORLD`: creep-free
-contact, estimated COG) and the observation extras."""
+"""The registered ids' version (``HOAP1Stand-v2``), bumped whenever what they simulate or
+return changes (CHANGELOG.md): 2 = the realistic default world
+(:data:`balance_env.world.REALISTIC_WORLD`: creep-free contact, estimated COG) and the
+observation extras; the ``-v1`` / ``-v0`` ids default to the nominal world (the model's
+contact, oracle sensing) and the base observation."""
 
 _RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
 _OFFSET_MODES = ("joint_offset", "residual_joint_offset", "joint_residual")
@@ -233,8 +235,8 @@ class BalanceEnv(gym.Env):
         self.controller_name = self._controller_of(self.action, controller)
         self.action_filter = real(action_filter, "action_filter", lo=0.0, unit="s")
         if self.action_filter > 0 and action_mode not in _OFFSET_MODES:
-            # before: accepted and silently ignored (posture_offset's offsets go into phase 2,
-            # not to the servos, and the other modes have no offsets)
+            # refused rather than ignored: posture_offset's offsets go into phase 2, not to the
+            # servos, and the other modes have no offsets, so the filter would do nothing
             raise BalanceEnvValueError(f"action_filter={self.action_filter:g} s applies to the action modes "
                                        f"{', '.join(_OFFSET_MODES)} only, not {action_mode!r}; "
                                        f"use action_filter=0")
@@ -348,12 +350,13 @@ class BalanceEnv(gym.Env):
         ``options`` may fix the episode exactly (the benchmark uses this, so that the
         scenario and not the environment's random draws decides it): ``world`` (a
         :class:`~balance_env.world.WorldSample` or its ``as_dict()``: the whole world,
-        replacing the draw), or the first release's ``mass_factors`` (per body,
-        ``model.nbody`` positive numbers multiplying the masses) and ``trunk_com_offset``
-        (3 finite numbers, m); and ``pushes`` (a list of dicts with ``start`` (s, >= 0),
-        ``impulse`` (3 numbers, N·s) and optionally ``duration``);
-        given ``pushes`` replace the random ones for this episode.  ``info["world"]`` (at
-        reset) is the episode's world sample as a dict; ``env.world_sample`` holds it."""
+        replacing the draw), or ``mass_factors`` (per body, ``model.nbody`` positive
+        numbers multiplying the masses) and ``trunk_com_offset`` (3 finite numbers, m),
+        which replace those two draws of the env's world; and ``pushes`` (a list of
+        dicts with ``start`` (s, >= 0), ``impulse`` (3 numbers, N·s) and optionally
+        ``duration``); given ``pushes`` replace the random ones for this episode.
+        ``info["world"]`` (at reset) is the episode's world sample as a dict;
+        ``env.world_sample`` holds it."""
         super().reset(seed=seed)
         options = self._check_options(options)
         rng = self.np_random
@@ -405,8 +408,9 @@ class BalanceEnv(gym.Env):
         out = dict(options)
         if "world" in out:
             if "mass_factors" in out or "trunk_com_offset" in out:
-                raise BalanceEnvValueError("reset options: give 'world' (a whole world sample) or the legacy "
-                                           "'mass_factors' / 'trunk_com_offset', not both")
+                raise BalanceEnvValueError("reset options: give 'world' (a whole world sample) or "
+                                           "'mass_factors' / 'trunk_com_offset' (which replace two of the env's "
+                                           "draws), not both")
             out["world"] = WorldSample.from_dict(out["world"]).check(self.spec_robot)
         if "trunk_com_offset" in out:
             out["trunk_com_offset"] = finite_vector(out["trunk_com_offset"], "trunk_com_offset", 3, "m")

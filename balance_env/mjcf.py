@@ -380,7 +380,7 @@ def _compile(mjspec: mujoco.MjSpec) -> mujoco.MjModel:
         raise RobotSpecError(f"MJCF does not compile: {exc}") from exc
 
 
-# ``RobotSpec.from_mjcf`` (the first release's documented constructor) is this builder.  It
+# ``RobotSpec.from_mjcf`` (a documented constructor) is this builder.  It
 # is attached here because the builder needs the standing-posture IK, which works on a
 # RobotSpec: defining it in robot_spec.py would make the description depend on the IK.
 RobotSpec.from_mjcf = staticmethod(from_mjcf)

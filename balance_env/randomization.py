@@ -5,7 +5,7 @@ A :class:`WorldMixture` is a list of :class:`~balance_env.world.WorldConfig` (wi
 weights); every reset picks one component, then draws a world from it.  ``BalanceEnv``
 takes one as ``world=`` (or a plain list of configs / dicts: equal weights).
 
-:data:`TRAINING_WORLDS` names the distributions the learned layer trains on (issue 13):
+:data:`TRAINING_WORLDS` names the distributions the learned layer trains on:
 the same families as the discriminating suites (:mod:`balance_env.benchmark.suites`),
 on the ``-v2`` ids' realistic base (:data:`~balance_env.world.REALISTIC_WORLD`: creep-free
 contact, estimated COG).  They are *distributions*, not the suites' scenario lists: an

@@ -93,9 +93,10 @@ def _display_problem() -> str | None:
 
     On X11/Wayland systems an unset ``DISPLAY`` and ``WAYLAND_DISPLAY`` settle it without
     touching GLFW.  Otherwise ``glfw.init()`` is tried: it returns false (it does not
-    abort) when the display cannot be opened; what aborted before were the callers that
-    went on after that failure.  A successful init is left in place (GLFW counts no
-    references, and terminating it here would close other windows)."""
+    abort) when the display cannot be opened; going on to open a window after that is
+    what aborts the process, so the failure is reported here instead.  A successful init
+    is left in place (GLFW counts no references, and terminating it here would close
+    other windows)."""
     if _UNIX_DISPLAY and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return "neither DISPLAY nor WAYLAND_DISPLAY is set"
     with warnings.catch_warnings(record=True) as caught:

@@ -6,7 +6,7 @@ in the style of public model collections (mesh geoms, its own actuators, hinges
 without a range, mass-less sole boxes, straight legs at ``qpos0``), built by body names
 alone.  Every robot is a :class:`~balance_env.robot_spec.RobotSpec` made by
 :func:`balance_env.mjcf.from_mjcf`; this module re-exports both, so
-``from balance_env.robot import RobotSpec, RobotSpecError, hoap1`` keeps working.
+``from balance_env.robot import RobotSpec, RobotSpecError, hoap1`` works.
 
 Rooms: :mod:`.robot_spec` (the frozen description, at the bottom of the package),
 :mod:`.mjcf` (the builder, above the standing-posture IK) and this module (named robots).

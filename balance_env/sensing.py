@@ -7,7 +7,7 @@ is made from the simulated world; :func:`make_sensor` builds the per-episode
 
 **Modes.**
 
-* ``oracle`` (the paper's simulation, and this package's behaviour before issue 12): the
+* ``oracle`` (the paper's simulation; the ``-v0`` / ``-v1`` ids' default): the
   simulator's exact state, true COG and its velocity included.
 * ``estimated`` (what a real robot has): the joint encoders, the trunk IMU and the sole
   force sensors are read, and the COG, its velocity, the sole poses and the ZMP's
@@ -24,8 +24,9 @@ is made from the simulated world; :func:`make_sensor` builds the per-episode
 (rad, 3: a small rotation of the trunk orientation, trunk frame), ``gyro_noise``
 (rad/s, 3).  In ``estimated`` mode the joint and IMU noise enter *before* the forward
 kinematics (so they move the estimated COG the way a real encoder error does) and the
-COG noise is added after it.  The first three keep the order and meaning of the former
-``WorldConfig`` noise.
+COG noise is added after it.  The first three have the order and meaning of
+``WorldConfig``'s ``com_noise`` / ``zmp_noise`` / ``joint_noise`` (which are added after
+the sensing, :func:`balance_env.world.noisy_measurement`).
 
 **Delay.**  ``delay_ticks = k``: the controller at tick ``t`` sees the measurement taken
 at tick ``t − k`` (the measurement of tick 0 until ``k`` ticks have passed); its ``t``

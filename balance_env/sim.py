@@ -19,8 +19,8 @@ allocation): a bad position, velocity or acceleration (``mjWARN_BADQPOS``, ``BAD
 steps on with a printed warning), a non-finite velocity, or a non-finite target (a
 position actuator clamps an infinite one to its range without a warning) raises
 :class:`SimulationUnstable`.  With a speed limit the target is checked before the
-slew-rate limit, which would clip ``inf - target`` to a finite step.  A finite episode
-is stepped exactly as before.
+slew-rate limit, which would clip ``inf - target`` to a finite step.  The checks only
+read: a finite episode is stepped exactly as without them.
 
 The closed loop around it (pushes, measurement, controller, fall checks) is
 :class:`balance_env.rollout.Rollout`; :func:`fallen` is the fall rule it applies.

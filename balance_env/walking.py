@@ -18,7 +18,7 @@ builds such a walk in four stages:
    ``ᶜᵐᵈf_z = m (g + z̈_G) = m g`` (constant COG height).
 
 The names of stages 1–3 are re-exported here (``from balance_env.walking import
-FootstepPlan`` keeps working).
+FootstepPlan`` works).
 
 The IK moves the 12 leg joints and the floating base; the arms hold their standing
 angles.  With the arms fixed, the 18 task rows (two sole poses, the COG, the trunk

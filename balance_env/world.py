@@ -17,7 +17,8 @@ of the nominal model, and the simulation is bit-identical to one without a world
 Where the defaults and the options' physical values come from:
 
 * masses and COM: the HOAP-1 table in ``assets/hoap1.xml``; ``mass_scale`` and the
-  COM offsets are the benchmark's model-error distributions (issue 12 §2);
+  COM offsets are the benchmark's model-error distributions
+  (:func:`balance_env.benchmark.suites.model_error_world`);
 * servos: ``kp = 2000 N m/rad``, ``kv = 8 N m s/rad``, ``forcerange ±9 N m`` from
   ``hoap1.xml`` (its comment block says why); HOAP's servo speed limit is 5 rad/s
   (:data:`HOAP_JOINT_SPEED_LIMIT`), off by default because the nominal model has none;
@@ -31,9 +32,10 @@ Where the defaults and the options' physical values come from:
   ``condim``, ``noslip_iterations``), measured by ``scripts/measure_contact.py``
   (CHANGELOG.md has the table); :data:`RECOMMENDED_CONTACT` is the one chosen.
 
-:func:`world_model` (the former one-call builder, with the ``mass_factors`` /
-``trunk_com_offset`` overrides of the first release) and :func:`noisy_measurement`
-(the first release's sensor noise fields) are kept.
+:func:`world_model` draws and builds in one call (``mass_factors`` / ``trunk_com_offset``
+replace those draws, as the env's reset options of the same names do), and
+:func:`noisy_measurement` adds the world's own sensor noise (``com_noise``,
+``zmp_noise``, ``joint_noise``) to a measurement after the sensing.
 
 The module is longer than 400 lines on purpose: the distribution, the sample and the
 builder share one list of fields, their units and their checks, and reading them in one
@@ -63,7 +65,7 @@ __all__ = ["CONTACT_MODES", "RECOMMENDED_CONTACT", "REALISTIC_WORLD",
            "build_model", "world_model", "noisy_measurement", "floor_gravity"]
 
 HOAP_JOINT_SPEED_LIMIT = 5.0
-"""HOAP's servo speed limit (rad/s), issue 12 §2: ``joint_speed_limit=5.0`` models it."""
+"""HOAP's servo speed limit (rad/s): ``joint_speed_limit=5.0`` models it."""
 
 CONTACT_MODES = {
     "model": "the MJCF's contact: pyramidal friction cone, condim 3, impratio 1, no noslip pass",
@@ -155,8 +157,8 @@ class WorldConfig:
         contact: a preset of :data:`CONTACT_MODES` (``"model"``: the MJCF's).
         sensing: the controller's sensing (a :class:`~balance_env.sensing.SensingConfig`,
             its dict or a mode name); ``None``: the simulator's exact state (oracle).
-        com_noise, zmp_noise, joint_noise: first-release sensor noise (std, m / m / rad,
-            per tick), added after the sensing.
+        com_noise, zmp_noise, joint_noise: the world's sensor noise (std, m / m / rad,
+            per tick), added after the sensing (:func:`noisy_measurement`).
     """
 
     mass_scale: float = 0.0
@@ -226,7 +228,7 @@ class WorldConfig:
 
     @property
     def noisy(self) -> bool:
-        """Does the first-release sensor noise draw anything?"""
+        """Does the world's sensor noise (``com_noise``, ``zmp_noise``, ``joint_noise``) draw anything?"""
         return bool(self.com_noise or self.zmp_noise or self.joint_noise)
 
     def draw(self, spec: RobotSpec, rng: np.random.Generator | None = None, *,
@@ -507,13 +509,13 @@ def world_model(spec: RobotSpec, world: WorldConfig | None = None, rng: np.rando
                 mass_factors: Sequence[float] | None = None,
                 trunk_com_offset: Sequence[float] | None = None) -> mujoco.MjModel:
     """``build_model(spec, world.draw(spec, rng, mass_factors=..., trunk_com_offset=...))``:
-    the first release's one-call builder (same draws, now a consistent robot)."""
+    the draw and the build in one call."""
     world = world or WorldConfig()
     return build_model(spec, world.draw(spec, rng, mass_factors=mass_factors, trunk_com_offset=trunk_com_offset))
 
 
 def noisy_measurement(meas: Measurement, world: WorldConfig, rng: np.random.Generator) -> Measurement:
-    """``meas`` with the world's first-release sensor noise added (COG, then ZMP, then
+    """``meas`` with the world's sensor noise added (COG, then ZMP, then
     joint angles; a zero std draws nothing)."""
     if not world.noisy:
         return meas

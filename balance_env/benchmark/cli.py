@@ -121,7 +121,7 @@ DEFAULT_AGENTS = {"stand": "ppo:stand_residual_ppo", "walk": "ppo:walk_residual_
 DEFAULT_EPISODES = {"stand-model-push": 10, "walk-model-push": 10, "stand-soft-servo": 10, "stand-sustained": 8,
                     "stand-slope": 10}
 DEFAULT_EPISODES_OTHER = 40  # the discriminating suites without levels
-DEFAULT_EPISODES_FIRST_RELEASE = 4  # stand-levels, walk-levels, ...
+DEFAULT_EPISODES_FIRST_RELEASE = 4  # the suites outside DISCRIMINATING_SUITES: stand-levels, walk-levels, ...
 
 
 def default_episodes(suite: str) -> int:
@@ -134,7 +134,8 @@ def default_episodes(suite: str) -> int:
 def default_controllers(suite: str) -> list[str]:
     """The controllers a suite runs without ``--controllers``: :data:`DEFAULT_ANALYTIC`,
     plus the pattern's agent of :data:`DEFAULT_AGENTS` in :data:`AGENT_SUITES` (if
-    bundled), and every bundled agent of the pattern in the first-release suites."""
+    bundled), and every bundled agent of the pattern in the suites outside
+    :data:`~balance_env.benchmark.suites.DISCRIMINATING_SUITES` (stand-levels, walk-levels, ...)."""
     out = list(DEFAULT_ANALYTIC)
     if suite not in DISCRIMINATING_SUITES:
         return out[:2] + bundled_controllers(suite)
@@ -439,10 +440,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "(a bundled agent), and every name of balance_env.controllers.CONTROLLERS (default: "
                          f"{', '.join(DEFAULT_ANALYTIC)}; {', '.join(DEFAULT_AGENTS.values())} in "
                          f"{', '.join(AGENT_SUITES)}; open_loop, cog_jacobian and every bundled agent of the "
-                         "pattern in the first-release suites)")
+                         "pattern in the other suites: stand-levels, walk-levels, ...)")
     ap.add_argument("--episodes", type=int, default=None,
                     help="episodes per level (level suites) or in all (default: 10 per level / 40 in all for the "
-                         "discriminating suites, 8 per level for stand-sustained, 4 for the first-release suites)")
+                         "discriminating suites, 8 per level for stand-sustained, 4 for the others: stand-levels, ...)")
     ap.add_argument("--add-controllers", default=None, metavar="LIST",
                     help="comma-separated controllers run in every suite besides --controllers (or the defaults), "
                          "e.g. the variants cog_jacobian_guarded,cog_jacobian_zrel,cog_jacobian_soft,"

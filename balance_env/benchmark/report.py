@@ -144,7 +144,7 @@ def report(summary: dict, suite: str, seed: int, scenario_list_hash: str, folder
 
 def _sensing(summary: dict) -> str:
     """The sensing a suite's worlds use (the discriminating suites: estimated but for
-    their ``-oracle`` twins; the first-release suites: the oracle)."""
+    their ``-oracle`` twins; the other suites: the oracle)."""
     suite = summary.get("suite", "")
     return "estimated" if suite in DISCRIMINATING_SUITES and not suite.endswith("-oracle") else "oracle"
 

@@ -7,7 +7,7 @@ that decides results (:func:`code_hash`), the versions of the libraries that do
 (:func:`env_version`: ``balance_env.ENV_VERSION``, the ``-vN`` of the registered ids,
 bumped when what they simulate changes) and the agent options of the run; ``--resume``
 continues a folder only when all of them agree (a manifest without an environment
-version is of the first release, version 0).  Every line of ``episodes.jsonl`` is checked
+version counts as version 0).  Every line of ``episodes.jsonl`` is checked
 (:func:`read_records`): it must be one JSON record of this scenario list, of a scenario
 index in it and matching it, carrying its digest, and no (controller, index) pair may
 appear twice; anything else is an error naming the file and the line.  Only a torn

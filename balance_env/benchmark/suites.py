@@ -24,14 +24,15 @@ Suites (``SUITES``):
   level it reports.  Critical levels are read from the fall-rate grids of the level
   suites instead (pushes at random times and directions, the fall rate per level).
 
-The discriminating suites (issue 12): every one draws a **world** per scenario
+The discriminating suites (:data:`DISCRIMINATING_SUITES`): every one draws a **world** per scenario
 (:meth:`balance_env.world.WorldConfig.draw`, stored as the scenario's ``world``, a
 :class:`balance_env.world.WorldSample` dict with its sensing), so every controller
 meets exactly the same robot.  Model error (:func:`model_error_world`): link masses
 (and their inertias) × U[0.9, 1.1], every link's COM shifted U[−3, 3] mm per axis, and
 the trunk's COM shifted :data:`TRUNK_COM_SHIFT` = 25 mm horizontally in a uniform
-direction (plus its U[−3, 3] mm).  (The issue's hand trial: a 20 mm lateral trunk
-offset makes open loop fall while walking, which the method's COG feedback prevents.)
+direction (plus its U[−3, 3] mm): a 20 mm lateral trunk offset already makes open loop
+fall while walking and the method's COG feedback prevents that, so the shift separates
+the two.
 Every one simulates the ``-v2`` ids' realistic world
 (:data:`balance_env.world.REALISTIC_WORLD`): the creep-free ``elliptic_noslip`` contact,
 and the COG and its velocity **estimated** from the measured joint angles and trunk
@@ -58,7 +59,7 @@ the paper's simulation did), to show what the oracle is worth.
   U[2, 4] °/s towards a uniform direction, up to the level :data:`SLOPE_LEVELS` (°,
   reached by 6 s at the latest), then stays; no pushes.
 
-Scenario draws (issue 23): a suite's seed (the *suite seed*) draws one scenario list, a
+Scenario draws: a suite's seed (the *suite seed*) draws one scenario list, a
 **draw**; ``evaluate.py --suite-seeds`` runs a suite on several draws and pools them
 (``docs/draws.md``).  The draws are split once and for all: :data:`DEVELOPMENT_DRAWS`
 for tuning and diagnosis (suite seed 0, what ``make evaluate`` runs, is one of them), and
@@ -142,11 +143,12 @@ DRAW_SPLITS = {"development": DEVELOPMENT_DRAWS, "reporting": REPORTING_DRAWS}
 class Scenario:
     """One episode's conditions (JSON-serialisable): the pattern, the duration (s), the
     scripted pushes (dicts as :func:`balance_env.pushes.make_push` records them, impulse
-    in N·s), the push level of a level suite, and the world perturbation: the
-    first-release link mass factors and trunk COM offset (m), or ``world``, a whole
-    :class:`balance_env.world.WorldSample` dict (servos, floor, contact, sensing too).
-    ``world`` is left out of :meth:`as_dict` when ``None``, so the first-release suites
-    keep their scenario hashes."""
+    in N·s), the push level of a level suite, and the world perturbation: per-body link
+    mass factors and a trunk COM offset (m) (the env's reset options of those names), or
+    ``world``, a whole :class:`balance_env.world.WorldSample` dict (servos, floor, contact,
+    sensing too).  ``world`` is left out of :meth:`as_dict` when ``None``, so a scenario
+    without one hashes by its other fields alone (the hashes that results of the suites
+    without worlds carry stay valid)."""
 
     suite: str
     index: int
