@@ -28,11 +28,10 @@ GRAVITY = (9.81, 9.8, 9.80665)
 NOT_THE_TICK = {
     ("phase1.py", "_reference"): "a 1 mm floor on the COG height above the ZMP (keeps ζ finite)",
     ("rewards.py", "Reward.zmp_margin"): "a 1 mN sole-force threshold: which soles are in contact",
+    ("benchmark/runner.py", "_Monitor.sample"): "a 1 mN sole-force threshold: which soles are in contact",
 }
 #: Files other changes own, that still write the tick as a number; remove an entry once fixed.
-PENDING = {
-    "benchmark/runner.py": "the runner's agent period CHECK_PERIOD * 0.001 (its owner moves it to constants.TICK)",
-}
+PENDING: dict[str, str] = {}
 
 
 def _modules() -> list[Path]:

@@ -142,6 +142,6 @@ def test_add_controllers_extends_every_suite_and_refuses_a_repeat():
     args = cli.build_parser().parse_args(["--no-plots", "--add-controllers", "cog_jacobian_soft,legs_only"])
     _, per_suite, _ = cli._prepare(args)
     assert all(cs[-2:] == ["cog_jacobian_soft", "legs_only"] for cs in per_suite.values())
-    assert per_suite["walk-model-push"][:3] == list(cli.DEFAULT_ANALYTIC)
+    assert per_suite["walk-model-push"][:len(cli.DEFAULT_ANALYTIC)] == list(cli.DEFAULT_ANALYTIC)
     with pytest.raises(BalanceEnvValueError, match="cog_jacobian, which suite"):
         cli._prepare(cli.build_parser().parse_args(["--no-plots", "--add-controllers", "cog_jacobian"]))

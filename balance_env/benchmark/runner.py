@@ -34,6 +34,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ..constants import TICK
 from ..controllers import CONTROLLERS, make_controller
 from ..env import BalanceEnv
 from ..errors import BalanceEnvTypeError, BalanceEnvValueError
@@ -194,11 +195,11 @@ def _run_env(name: str, policy: Policy | None, sc: Scenario, spec: RobotSpec, pu
         registered = dict(gym.spec(agent.env_id).kwargs) if agent.env_id in gym.registry else {}
         env_kwargs = {**registered, **agent.env_kwargs}
         env_kwargs["action_mode"] = agent.action_mode
-        period = env_kwargs.get("control_period", CHECK_PERIOD * 0.001)
-        if abs(period - CHECK_PERIOD * 0.001) > 1e-12:
+        period = env_kwargs.get("control_period", CHECK_PERIOD * TICK)
+        if abs(period - CHECK_PERIOD * TICK) > 1e-12:
             raise BalanceEnvValueError(f"agent {name!r} was trained with control_period {period} s; the benchmark "
-                                       f"runs agents at {CHECK_PERIOD * 0.001} s")
-    env_kwargs.update(pattern=sc.pattern, pushes=None, control_period=CHECK_PERIOD * 0.001,
+                                       f"runs agents at {CHECK_PERIOD * TICK} s")
+    env_kwargs.update(pattern=sc.pattern, pushes=None, control_period=CHECK_PERIOD * TICK,
                       episode_duration=sc.duration, world=None)
     env = BalanceEnv(robot=spec, **env_kwargs)
     options: dict[str, Any] = {"pushes": pushes}
