@@ -308,9 +308,27 @@ def config_rerun(args, argv) -> RunConfig:
     return _finish(cfg, argv)
 
 
+def _resume_folder_message(folder: Path) -> str:
+    """Why ``--resume FOLDER`` (a run folder, not a sweep's) is refused, and the checkpoints in it."""
+    def steps(p: Path) -> int:
+        parts = p.stem.split("_")  # rl_model_<N>_steps
+        return int(parts[-2]) if len(parts) >= 2 and parts[-1] == "steps" and parts[-2].isdigit() else -1
+    zips = sorted(folder.glob("*.zip")) + sorted((folder / "checkpoints").glob("*.zip"),
+                                                 key=lambda p: (steps(p), p.name))
+    msg = (f"--resume takes a checkpoint file of a run folder (RUN/checkpoints/rl_model_<N>_steps.zip, "
+           f"RUN/final_model.zip or RUN/best_model.zip) or a sweep folder (with sweep.yml); {folder} is a folder")
+    if not zips:
+        return f"{msg} with no checkpoint (.zip) in it or in its checkpoints/"
+    latest = max((p for p in zips if steps(p) >= 0), key=steps, default=None)
+    hint = f"; the latest checkpoint is --resume {latest}" if latest is not None else ""
+    return f"{msg}; it holds: {', '.join(str(p.relative_to(folder)) for p in zips)}{hint}"
+
+
 def config_resume(args, argv) -> tuple[RunConfig, Path]:
     """The config of a resumed run (from the checkpoint's run folder) and that folder."""
     ckpt = Path(args.resume)
+    if ckpt.is_dir():
+        raise ConfigError(_resume_folder_message(ckpt))
     if not ckpt.is_file():
         raise ConfigError(f"checkpoint not found: {ckpt}")
     cfg_path = find_run_config(ckpt)

@@ -243,8 +243,13 @@ class BalanceEnv(gym.Env):
         self.n_sub, self.control_period = self._period_of(control_period)
         if episode_duration is None:
             episode_duration = self.pattern.duration + 1.0 if len(self.pattern) > 1 else 10.0
+            if episode_duration < self.control_period:  # the user gave control_period only: blame it
+                raise BalanceEnvValueError(
+                    f"control_period={self.control_period:g} s is longer than the episode (episode_duration="
+                    f"{episode_duration:g} s, the default for this pattern): an episode needs at least one "
+                    f"control period; give a shorter control_period or a longer episode_duration")
         episode_duration = real(episode_duration, "episode_duration", lo=self.control_period, unit="s "
-                                f"(at least one control period, {self.control_period:g} s)")
+                                f"(at least one control period, control_period={self.control_period:g} s)")
         self.episode_steps = int(round(episode_duration / self.control_period))
         with _suggesting((), (), *_push_names(pushes)):
             self.push_config = PushConfig.coerce(pushes)

@@ -103,10 +103,17 @@ _DIST = ("kp_scale", "kv_scale", "kp", "kv", "torque_limit", "joint_speed_limit"
 
 
 def _dist(value: Any, name: str, *, lo: float | None = None, lo_open: bool = False, hi: float | None = None,
-          unit: str = "") -> tuple[float, float] | None:
-    """A fixed number or a range ``(low, high)`` as a ``(low, high)`` tuple (``None`` stays ``None``)."""
+          unit: str = "", nullable: bool = True, default: str = "") -> tuple[float, float] | None:
+    """A fixed number or a range ``(low, high)`` as a ``(low, high)`` tuple (``None`` stays ``None``
+    where ``nullable``; elsewhere a clear error at construction, not at the first draw)."""
     if value is None:
-        return None
+        if nullable:
+            return None
+        raise BalanceEnvTypeError(f"world.{name} must be a number or a range (low, high) of 2 finite numbers"
+                                  f"{' ' + unit if unit else ''}, got None (None is not allowed for {name}; "
+                                  f"the model's value is {default})")
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()  # a 0-d array is its scalar
     if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
         v = real(value, f"world.{name}", lo=lo, lo_open=lo_open, hi=hi, unit=unit)
         return v, v
@@ -196,8 +203,11 @@ class WorldConfig:
                   "tilt_rate_deg_s": {"lo": 0.0, "unit": "deg/s"}, "tilt_max_deg": {"lo": 0.0, "hi": 45.0,
                                                                                       "unit": "deg"},
                   "tilt_direction_deg": {"unit": "deg"}}
+        defaults = {"kp_scale": "1.0", "slope_deg": "0.0", "slope_direction_deg": "0.0", "tilt_rate_deg_s": "0.0",
+                    "tilt_max_deg": "0.0", "tilt_direction_deg": "0.0"}
         for name, kw in checks.items():
-            s(self, name, _dist(getattr(self, name), name, **kw))
+            s(self, name, _dist(getattr(self, name), name, nullable=name not in defaults,
+                                default=defaults.get(name, ""), **kw))
         if self.kp is not None and self.kp_scale != (1.0, 1.0):
             raise BalanceEnvValueError(f"world: give kp (absolute) or kp_scale, not both; got kp={self.kp}, "
                                        f"kp_scale={self.kp_scale}")

@@ -63,7 +63,7 @@ Examples:
   python evaluate.py --suite walk-soft-servo --suite-seeds reporting \\
       --controllers open_loop,cog_jacobian,cog_jacobian_robust --reference open_loop --out results/reporting
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
-      --agent-env-kwargs '{"pattern": "stand"}'
+      --agent-env-kwargs '{"observation_extras": "all"}'
 """
 
 from __future__ import annotations
@@ -80,12 +80,14 @@ import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+from ..constants import TICK
 from ..env import ACTION_MODES
 from ..errors import BalanceEnvError, BalanceEnvValueError, did_you_mean
 from ..fileio import atomic_write, folder_lock
 from ..plots import plot_envelope, plot_fall_rates
 from .report import comparison_table, pooled_comparison_table, pooled_report, report
 from .runner import (
+    CHECK_PERIOD,
     agent_fingerprint,
     bundled_controllers,
     check_controller,
@@ -201,6 +203,9 @@ def _split(text: str, what: str) -> list[str]:
     return items
 
 
+_SCENARIO_KEYS = ("pattern", "pushes", "control_period", "episode_duration", "world")
+
+
 def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict:
     if action_mode is not None and action_mode not in ACTION_MODES:
         raise BalanceEnvValueError(f"--agent-action-mode {action_mode!r}; allowed: {', '.join(ACTION_MODES)}"
@@ -214,6 +219,18 @@ def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict
         if not isinstance(env_kwargs, dict):
             raise BalanceEnvValueError(f"--agent-env-kwargs must be a JSON object of BalanceEnv arguments, got "
                                        f"{env_kwargs_json!r}")
+        period = CHECK_PERIOD * TICK
+        # the scenario sets these for every episode; a value given here would be overwritten silently
+        # (a control_period equal to the benchmark's is a no-op and stays accepted)
+        clash = [k for k in _SCENARIO_KEYS if k in env_kwargs
+                 and not (k == "control_period" and isinstance(env_kwargs[k], (int, float))
+                          and not isinstance(env_kwargs[k], bool) and abs(env_kwargs[k] - period) <= 1e-12)]
+        if clash:
+            raise BalanceEnvValueError(
+                f"--agent-env-kwargs sets {', '.join(clash)}, which the benchmark scenario sets for every "
+                f"episode (pattern, pushes, episode_duration and world come from the suite's scenarios, "
+                f"control_period is the benchmark's {period:g} s): the value would be ignored; leave "
+                f"{'it' if len(clash) == 1 else 'them'} out")
     return {"action_mode": action_mode, "env_kwargs": env_kwargs}
 
 
