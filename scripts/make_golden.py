@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import importlib.metadata
 import json
 import math
 import subprocess
@@ -133,13 +132,7 @@ def info_record(info: dict) -> dict:
 def versions() -> dict:
     from balance_env.benchmark.store import library_versions
 
-    out = dict(library_versions())
-    for dist in EXTRA_VERSIONED:
-        try:
-            out[dist] = importlib.metadata.version(dist)
-        except importlib.metadata.PackageNotFoundError:
-            out[dist] = None
-    return out
+    return library_versions(EXTRA_VERSIONED)
 
 
 def suite_scenarios(suite: str) -> list:

@@ -156,6 +156,26 @@ def _ordered(controllers) -> list[str]:
     return sorted(controllers, key=lambda c: (0, order[c], "") if c in order else (1, 0, display_name(c)))
 
 
+def _rate_cell(pooled: dict, entry: dict, is_reference: bool) -> str:
+    """A comparison-table cell: the fall rate, then the paired Δ and p against the
+    reference (bold at p < 0.01), or "(ref.)" for the reference itself."""
+    cell = f"{pooled['fall_rate']:.2f} (n={pooled['episodes']})"
+    q = (entry.get("paired") or {}).get("pooled")
+    if q is not None:
+        text = f"Δ {_delta(q)}, p {_p(q['p'])}"
+        cell += f"; **{text}**" if q["p"] < 0.01 else f"; {text}"
+    elif is_reference:
+        cell += " (ref.)"
+    return cell
+
+
+def _seed_group_cell(summary: dict, group: dict, q: dict) -> str:
+    """A seed group's cell: the seeds' mean fall rate and the seed-aggregated Δ and p (``q``)."""
+    rate = float(np.mean([summary["controllers"][m]["pooled"]["fall_rate"] for m in group["members"]]))
+    text = f"Δ {_delta(q)}, p {_p(q['p'])}"
+    return f"{rate:.2f} ({q['seeds']} seeds × n={q['n']}); " + (f"**{text}**" if q["p"] < 0.01 else text)
+
+
 def comparison_table(summaries: dict[str, dict]) -> str:
     """Suites × controllers: per cell the fall rate over the suite's scenarios and, for
     every controller but the reference, the paired Δ with its bootstrap 95 % interval
@@ -174,23 +194,10 @@ def comparison_table(summaries: dict[str, dict]) -> str:
             if e is None:
                 cells.append("–")
                 continue
-            pooled = e.get("pooled") or e["levels"][0]
-            cell = f"{pooled['fall_rate']:.2f} (n={pooled['episodes']})"
-            q = (e.get("paired") or {}).get("pooled")
-            if q is not None:
-                text = f"Δ {_delta(q)}, p {_p(q['p'])}"
-                cell += f"; **{text}**" if q["p"] < 0.01 else f"; {text}"
-            elif c == v.get("reference"):
-                cell += " (ref.)"
-            cells.append(cell)
+            cells.append(_rate_cell(e.get("pooled") or e["levels"][0], e, c == v.get("reference")))
         for b in groups:
             g = (v.get("seed_groups") or {}).get(b)
-            if g is None:
-                cells.append("–")
-                continue
-            rate = float(np.mean([v["controllers"][m]["pooled"]["fall_rate"] for m in g["members"]]))
-            text = f"Δ {_delta(g)}, p {_p(g['p'])}"
-            cells.append(f"{rate:.2f} ({g['seeds']} seeds × n={g['n']}); " + (f"**{text}**" if g["p"] < 0.01 else text))
+            cells.append("–" if g is None else _seed_group_cell(v, g, g))
         lines.append("| " + " | ".join(cells) + " |")
     ref = ", ".join(refs) if refs else "none"
     return (f"Fall rate (n = scenarios) of every controller on every suite; Δ: the paired fall-rate difference "
@@ -300,24 +307,10 @@ def pooled_comparison_table(pooled_by_suite: dict[str, dict]) -> str:
             if e is None or not e["pooled"]["episodes"]:
                 cells.append("–")
                 continue
-            pooled = e["pooled"]
-            cell = f"{pooled['fall_rate']:.2f} (n={pooled['episodes']})"
-            q = (e.get("paired") or {}).get("pooled")
-            if q is not None:
-                text = f"Δ {_delta(q)}, p {_p(q['p'])}"
-                cell += f"; **{text}**" if q["p"] < 0.01 else f"; {text}"
-            elif c == v.get("reference"):
-                cell += " (ref.)"
-            cells.append(cell)
+            cells.append(_rate_cell(e["pooled"], e, c == v.get("reference")))
         for b in groups:
             g = (v.get("seed_groups") or {}).get(b)
-            if g is None:
-                cells.append("–")
-                continue
-            q = g["pooled"]
-            rate = float(np.mean([v["controllers"][m]["pooled"]["fall_rate"] for m in g["members"]]))
-            text = f"Δ {_delta(q)}, p {_p(q['p'])}"
-            cells.append(f"{rate:.2f} ({q['seeds']} seeds × n={q['n']}); " + (f"**{text}**" if q["p"] < 0.01 else text))
+            cells.append("–" if g is None else _seed_group_cell(v, g, g["pooled"]))
         lines.append("| " + " | ".join(cells) + " |")
     ref = ", ".join(refs) if refs else "none"
     return (f"Pooled over the scenario draws {'; '.join(draws)}: fall rate (n = scenarios of all draws) of every "

@@ -80,10 +80,10 @@ def code_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def library_versions() -> dict[str, str | None]:
-    """Python's version and those of :data:`VERSIONED` (``None``: not installed)."""
+def library_versions(extra: Sequence[str] = ()) -> dict[str, str | None]:
+    """Python's version and those of :data:`VERSIONED` and ``extra`` (``None``: not installed)."""
     out: dict[str, str | None] = {"python": platform.python_version()}
-    for dist in VERSIONED:
+    for dist in (*VERSIONED, *extra):
         try:
             out[dist] = importlib.metadata.version(dist)
         except importlib.metadata.PackageNotFoundError:
