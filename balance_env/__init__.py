@@ -38,20 +38,33 @@ Layout (the method's block diagram, bottom to top):
   and :mod:`.paper` (the paper's figures); learned agents in ``balance_env.agents``
   (the ``rl`` extra).
 
+Robots, controllers, action modes and suites are registries, each a table of built-in
+entries plus ``register_*`` / ``unregister_*`` in its own module (:mod:`.robot`,
+:mod:`.controllers`, :mod:`.actions`, :mod:`.benchmark.suites`; docs/extending.md).
+
 Errors raised on purpose derive from :class:`balance_env.errors.BalanceEnvError`.
 """
 
 from gymnasium.envs.registration import WrapperSpec, register, registry
 
+from .actions import ActionMode, action_mode_names, register_action_mode, unregister_action_mode
 from .balancer import Balancer, BalancerConfig
-from .controllers import CONTROLLERS, Controller, OpenLoop, make_controller
+from .controllers import (
+    CONTROLLERS,
+    Controller,
+    OpenLoop,
+    controller_names,
+    make_controller,
+    register_controller,
+    unregister_controller,
+)
 from .env import ENV_VERSION, BalanceEnv
 from .errors import BalanceEnvError
 from .mjcf import from_mjcf
 from .pattern import Pattern, PatternSample, standing_pattern
 from .patterns import named_pattern
 from .pushes import PushConfig
-from .robot import biped25, hoap1, strider
+from .robot import biped25, get_robot, hoap1, register_robot, robot_names, strider, unregister_robot
 from .robot_spec import RobotSpec, RobotSpecError
 from .rollout import Rollout
 from .sim import Push, Simulation
@@ -65,6 +78,8 @@ __all__ = [
     "Controller", "OpenLoop", "Pattern", "PatternSample", "Push", "PushConfig", "RobotSpec", "RobotSpecError",
     "Rollout", "Simulation", "WorldConfig", "biped25", "from_mjcf", "hoap1", "make_controller", "named_pattern",
     "standing_pattern", "strider", "walking_pattern", "world_model",
+    "ActionMode", "action_mode_names", "register_action_mode", "unregister_action_mode", "controller_names",
+    "register_controller", "unregister_controller", "get_robot", "register_robot", "robot_names", "unregister_robot",
 ]
 
 __version__ = "0.1.0"

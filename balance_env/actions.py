@@ -40,20 +40,33 @@ action acts on the controller: :meth:`ActionMode.apply` sets the controller's kn
 Per joint rather than per group (trunk/hips, arms, legs): a group would tie, e.g., the
 two hip pitches together, and a push from the side needs them apart; the agent's network
 learns any grouping it needs.
+
+**Adding a mode.**  Subclass :class:`ActionMode` (``name``, ``size``, ``apply``) and
+declare what it needs: ``uses_balancer`` (the controller is a
+:class:`~balance_env.balancer.Balancer` whose knobs it sets; False: it runs without
+one, open loop by default), ``offset_filter`` (its ``theta_offset`` reaches the servos,
+so the env's ``action_filter`` low-passes it) and ``scale_defaults`` (the scale options
+it reads, with their defaults: those of :data:`ACTION_SCALE_DEFAULTS`, or its own, which
+``BalanceEnv`` / ``gym.make`` then take as keyword arguments); then
+:func:`register_action_mode` it.  :func:`action_mode_names` lists every mode,
+:data:`ACTION_MODES` the built-in ones.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
 from .controllers import Controller
-from .errors import BalanceEnvValueError
+from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .options import real
+from .registries import Registry
 
-__all__ = ["ActionMode", "ACTION_MODES", "ACTION_SCALE_DEFAULTS", "make_action_mode"]
+__all__ = ["ActionMode", "ACTION_MODES", "ACTION_SCALE_DEFAULTS", "make_action_mode", "register_action_mode",
+           "unregister_action_mode", "action_mode_names", "action_mode_class"]
 
 #: The scale options and their defaults.
 ACTION_SCALE_DEFAULTS = {"gain_range": 4.0, "weight_range": 10.0, "residual_scale": 5e-5,
@@ -66,18 +79,33 @@ class ActionMode:
     """One action mode.
 
     Attributes:
-        name: its name in :data:`ACTION_MODES`.
-        uses_balancer: False for ``joint_residual`` (the controller is open loop).
-        scales: the scale options it was given (all of them; each mode reads its own).
+        name: its name (:func:`action_mode_names`).
+        uses_balancer: True: the controller is a :class:`~balance_env.balancer.Balancer`
+            (the env's default ``cog_jacobian``); False (``joint_residual``): the mode
+            runs without one, the controller is ``open_loop`` or a registered controller
+            that is not a Balancer.
+        offset_filter: whether its ``theta_offset`` goes to the servos, so that the env's
+            ``action_filter`` (:class:`~balance_env.controllers.OffsetFilter`) applies.
+        scale_defaults: the scale options it reads and their defaults; a name outside
+            :data:`ACTION_SCALE_DEFAULTS` is an option of its own (``>= 0``).
+        scales: the scale options it was given (all of :data:`ACTION_SCALE_DEFAULTS` and
+            its own ones; each mode reads its own).
     """
 
-    name = ""
-    uses_balancer = True
+    name: ClassVar[str] = ""
+    uses_balancer: ClassVar[bool] = True
+    offset_filter: ClassVar[bool] = False
+    scale_defaults: ClassVar[Mapping[str, float]] = {}
 
     def __init__(self, n_joints: int, **scales: Any):
         self.n_joints = n_joints
-        merged = {**ACTION_SCALE_DEFAULTS, **scales}
-        self.scales = {k: real(merged[k], k, lo=_SCALE_LOWER[k]) for k in ACTION_SCALE_DEFAULTS}
+        own = {k: v for k, v in self.scale_defaults.items() if k not in ACTION_SCALE_DEFAULTS}
+        unknown = sorted(set(scales) - set(ACTION_SCALE_DEFAULTS) - set(own))
+        if unknown:
+            raise BalanceEnvValueError(f"unknown scale option(s) {unknown} of action_mode {self.name!r}; allowed: "
+                                       f"{', '.join([*ACTION_SCALE_DEFAULTS, *own])}")
+        merged = {**ACTION_SCALE_DEFAULTS, **own, **scales}
+        self.scales = {k: real(merged[k], k, lo=_SCALE_LOWER.get(k, 0.0)) for k in (*ACTION_SCALE_DEFAULTS, *own)}
         self.space = gym.spaces.Box(-1.0, 1.0, shape=(self.size(),), dtype=np.float32)
 
     def size(self) -> int:
@@ -91,6 +119,7 @@ class ActionMode:
 
 class _Gains(ActionMode):
     name = "gains"
+    scale_defaults = {"gain_range": ACTION_SCALE_DEFAULTS["gain_range"]}
 
     def size(self) -> int:
         return 6
@@ -106,6 +135,7 @@ class _Gains(ActionMode):
 
 class _Weights(ActionMode):
     name = "weights"
+    scale_defaults = {"weight_range": ACTION_SCALE_DEFAULTS["weight_range"]}
 
     def size(self) -> int:
         return self.n_joints
@@ -120,6 +150,7 @@ class _Weights(ActionMode):
 
 class _GainsWeights(_Gains, _Weights):
     name = "gains_weights"
+    scale_defaults = {k: ACTION_SCALE_DEFAULTS[k] for k in ("gain_range", "weight_range")}
 
     def size(self) -> int:
         return 6 + self.n_joints
@@ -132,6 +163,7 @@ class _GainsWeights(_Gains, _Weights):
 
 class _Residual(ActionMode):
     name = "residual"
+    scale_defaults = {"residual_scale": ACTION_SCALE_DEFAULTS["residual_scale"]}
 
     def size(self) -> int:
         return 3
@@ -156,16 +188,22 @@ class _PerJoint(ActionMode):
 class _JointResidual(_PerJoint):
     name = "joint_residual"
     uses_balancer = False
+    offset_filter = True
     keyword, scale = "theta_offset", "joint_residual_scale"
+    scale_defaults = {"joint_residual_scale": ACTION_SCALE_DEFAULTS["joint_residual_scale"]}
 
 
 class _JointOffset(_PerJoint):
     name = "joint_offset"
+    offset_filter = True
     keyword, scale = "theta_offset", "joint_offset_scale"
+    scale_defaults = {"joint_offset_scale": ACTION_SCALE_DEFAULTS["joint_offset_scale"]}
 
 
 class _ResidualJointOffset(ActionMode):
     name = "residual_joint_offset"
+    offset_filter = True
+    scale_defaults = {k: ACTION_SCALE_DEFAULTS[k] for k in ("residual_scale", "joint_offset_scale")}
 
     def size(self) -> int:
         return 3 + self.n_joints
@@ -178,10 +216,12 @@ class _ResidualJointOffset(ActionMode):
 class _PostureOffset(_PerJoint):
     name = "posture_offset"
     keyword, scale = "posture_offset", "joint_offset_scale"
+    scale_defaults = {"joint_offset_scale": ACTION_SCALE_DEFAULTS["joint_offset_scale"]}
 
 
 class _ResidualPostureOffset(ActionMode):
     name = "residual_posture_offset"
+    scale_defaults = {k: ACTION_SCALE_DEFAULTS[k] for k in ("residual_scale", "joint_offset_scale")}
 
     def size(self) -> int:
         return 3 + self.n_joints
@@ -194,13 +234,58 @@ class _ResidualPostureOffset(ActionMode):
 _MODES: dict[str, type[ActionMode]] = {m.name: m for m in (_Gains, _Weights, _GainsWeights, _Residual,
                                                            _JointResidual, _JointOffset, _ResidualJointOffset,
                                                            _PostureOffset, _ResidualPostureOffset)}
-#: The action modes' names.
+#: The built-in action modes' names (:func:`action_mode_names`: with the registered ones).
 ACTION_MODES = tuple(_MODES)
+
+_REGISTRY: Registry[type[ActionMode]] = Registry("action_mode", _MODES, listing="allowed")
+
+
+def _check_mode(name: str, mode) -> None:
+    if not (isinstance(mode, type) and issubclass(mode, ActionMode)):
+        raise BalanceEnvTypeError(f"action mode {name!r}: register a subclass of balance_env.actions.ActionMode, "
+                                  f"got {mode!r}")
+    if mode.size is ActionMode.size:
+        raise BalanceEnvTypeError(f"action mode {name!r} ({mode.__name__}) does not define size()")
+    for k, v in mode.scale_defaults.items():
+        if not isinstance(k, str):
+            raise BalanceEnvTypeError(f"action mode {name!r}: scale option names are strings, got {k!r}")
+        real(v, k, lo=_SCALE_LOWER.get(k, 0.0))
+        if k in ACTION_SCALE_DEFAULTS and v != ACTION_SCALE_DEFAULTS[k]:
+            # the env passes the shared options itself, with these defaults: another one would never apply
+            raise BalanceEnvValueError(f"action mode {name!r}: {k!r} is a shared scale option, its default is "
+                                       f"{ACTION_SCALE_DEFAULTS[k]!r} (ACTION_SCALE_DEFAULTS), not {v!r}; declare "
+                                       "an option of the mode's own for another default")
+    if not isinstance(mode.uses_balancer, bool) or not isinstance(mode.offset_filter, bool):
+        raise BalanceEnvTypeError(f"action mode {name!r}: uses_balancer and offset_filter must be booleans")
+
+
+def register_action_mode(mode: type[ActionMode]) -> type[ActionMode]:
+    """Make the :class:`ActionMode` subclass ``mode`` available under ``mode.name``
+    (``BalanceEnv(action_mode=)``, ``gym.make``, an agent's ``action_mode``); returns it,
+    so it may decorate the class.  A name taken is a
+    :class:`~balance_env.registries.DuplicateNameError`."""
+    name = getattr(mode, "name", None)
+    _check_mode(str(name), mode)
+    return _REGISTRY.register(name, mode)
+
+
+def unregister_action_mode(name: str) -> None:
+    """Undo :func:`register_action_mode` (a built-in mode cannot be removed)."""
+    _REGISTRY.unregister(name)
+
+
+def action_mode_names() -> tuple[str, ...]:
+    """Every action mode's name: :data:`ACTION_MODES`, then those registered."""
+    return _REGISTRY.names()
+
+
+def action_mode_class(name: str) -> type[ActionMode]:
+    """The :class:`ActionMode` subclass of ``name`` (its declarations: ``uses_balancer``,
+    ``offset_filter``, ``scale_defaults``)."""
+    return _REGISTRY.get(name)
 
 
 def make_action_mode(name: str, n_joints: int, **scales: Any) -> ActionMode:
     """The action mode ``name`` for a robot of ``n_joints`` joints, with its scale options
-    (:data:`ACTION_SCALE_DEFAULTS`)."""
-    if not isinstance(name, str) or name not in _MODES:
-        raise BalanceEnvValueError(f"unknown action_mode {name!r}; allowed: {', '.join(ACTION_MODES)}")
-    return _MODES[name](n_joints, **scales)
+    (:data:`ACTION_SCALE_DEFAULTS` and the mode's own ``scale_defaults``)."""
+    return _REGISTRY.get(name)(n_joints, **scales)

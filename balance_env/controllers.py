@@ -4,6 +4,14 @@ Every controller satisfies :class:`Controller`: ``reset(measurement, sample)`` a
 ``step(measurement, now, nxt, **kw) -> (ʳᵉᶠθ, record)``; the closed loop
 (:class:`balance_env.rollout.Rollout`) runs any of them the same way.
 
+:data:`CONTROLLERS` is the table of the built-in ones (name -> its
+:class:`~balance_env.balancer.BalancerConfig`, ``None`` for open loop).
+:func:`register_controller` adds one at run time: a ``BalancerConfig`` (a balancer
+variant) or a factory ``factory(spec, **options) -> Controller`` (any controller, a
+Balancer or not); :func:`controller_names` lists them all and :func:`make_controller`
+builds any of them, so that the env, the benchmark and ``balance-evaluate`` take a
+registered controller by name like a built-in one.
+
 ================================  ======================================================
 name                              what it is
 ================================  ======================================================
@@ -48,19 +56,24 @@ name                              what it is
 from __future__ import annotations
 
 import dataclasses
+import inspect
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from .balancer import Balancer, BalancerConfig
 from .constants import tick_or
-from .errors import BalanceEnvValueError
+from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .options import real
 from .pattern import PatternSample
+from .registries import Registry
 from .robot import RobotSpec
 from .sensors import Measurement
 
-__all__ = ["CONTROLLERS", "Controller", "OpenLoop", "OffsetFilter", "make_controller", "controller_config"]
+__all__ = ["CONTROLLERS", "Controller", "ControllerFactory", "OpenLoop", "OffsetFilter", "make_controller",
+           "controller_config", "register_controller", "unregister_controller", "controller_names",
+           "RESERVED_CONTROLLER_NAMES"]
 
 
 @runtime_checkable
@@ -79,6 +92,12 @@ class Controller(Protocol):
     def step(self, meas: Measurement, now: PatternSample, nxt: PatternSample, **kw: Any) -> tuple[np.ndarray, Any]:
         ...
 
+
+#: ``factory(spec, **options) -> Controller``: what :func:`register_controller` takes
+#: besides a ``BalancerConfig`` (``options``: those given to :func:`make_controller`).
+ControllerFactory = Callable[..., Controller]
+
+#: The built-in controllers: name -> BalancerConfig (``None``: open loop).
 CONTROLLERS: dict[str, BalancerConfig | None] = {
     "open_loop": None,
     "cog_jacobian": BalancerConfig(joints="whole_body"),
@@ -150,23 +169,75 @@ class OffsetFilter:
         return getattr(self.inner, name)
 
 
+#: Names that mean something else to the benchmark: ``joint_residual`` is the env's
+#: pure-RL mode run with a zero action (:func:`balance_env.benchmark.runner.controller_names`).
+RESERVED_CONTROLLER_NAMES = ("joint_residual",)
+
+_REGISTRY: Registry[BalancerConfig | ControllerFactory | None] = Registry(
+    "controller", CONTROLLERS, reserved=RESERVED_CONTROLLER_NAMES)
+
+
+def register_controller(name: str, factory: BalancerConfig | ControllerFactory) -> None:
+    """Make a controller available by ``name`` in this process (the env's ``controller=``,
+    :func:`make_controller`, the benchmark, ``balance-evaluate --controllers``).
+
+    ``factory`` is a :class:`BalancerConfig` (a variant of the balancer, built as
+    :class:`Balancer`; the action modes that act on a balancer take it) or a callable
+    ``factory(spec, **options)`` returning any :class:`Controller` (``options``: those
+    given to :func:`make_controller`; the benchmark gives none).  A name already taken,
+    built in or registered, is a :class:`~balance_env.registries.DuplicateNameError`."""
+    if not isinstance(factory, BalancerConfig) and not callable(factory):
+        raise BalanceEnvTypeError(f"controller {name!r}: register a BalancerConfig or a function "
+                                  f"factory(spec, **options) -> Controller, got {type(factory).__name__}")
+    _REGISTRY.register(name, factory)
+
+
+def unregister_controller(name: str) -> None:
+    """Undo :func:`register_controller` (a built-in controller cannot be removed)."""
+    _REGISTRY.unregister(name)
+
+
+def controller_names() -> tuple[str, ...]:
+    """Every controller's name: :data:`CONTROLLERS`, then those registered."""
+    return _REGISTRY.names()
+
+
 def controller_config(name: str) -> BalancerConfig | None:
-    """The :class:`BalancerConfig` of a named controller (``None`` for open loop)."""
-    if name not in CONTROLLERS:
-        raise BalanceEnvValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
-    return CONTROLLERS[name]
+    """The :class:`BalancerConfig` of a named controller (``None`` for open loop and for
+    a registered factory)."""
+    entry = _REGISTRY.get(name)
+    return entry if entry is None or isinstance(entry, BalancerConfig) else None
 
 
-def make_controller(name: str, spec: RobotSpec, **overrides: Any) -> Balancer | OpenLoop:
-    """Build a named controller for ``spec``; ``overrides`` replace config fields."""
-    cfg = controller_config(name)
-    if cfg is None:
+def make_controller(name: str, spec: RobotSpec, **overrides: Any) -> Controller:
+    """Build a named controller for ``spec``; ``overrides`` replace config fields (of a
+    registered factory: its keyword arguments)."""
+    entry = _REGISTRY.get(name)
+    if entry is None:
         if overrides:
             raise BalanceEnvValueError(f"open_loop takes no options, got {sorted(overrides)}")
         return OpenLoop(spec)
+    if not isinstance(entry, BalancerConfig):
+        return _from_factory(name, entry, spec, overrides)
     try:
-        cfg = dataclasses.replace(cfg, **overrides)
+        cfg = dataclasses.replace(entry, **overrides)
     except TypeError as exc:
         fields = [f.name for f in dataclasses.fields(BalancerConfig)]
         raise BalanceEnvValueError(f"bad controller option in {sorted(overrides)}; options are {fields}") from exc
     return Balancer(spec, cfg)
+
+
+def _from_factory(name: str, factory: ControllerFactory, spec: RobotSpec, options: dict) -> Controller:
+    if options:
+        try:
+            inspect.signature(factory).bind(spec, **options)
+        except TypeError as exc:
+            raise BalanceEnvValueError(f"controller {name!r} does not take the options {sorted(options)}: "
+                                       f"{exc}") from exc
+        except ValueError:  # no signature to read (a builtin): let the call tell
+            pass
+    controller = factory(spec, **options)
+    if not isinstance(controller, Controller):
+        raise BalanceEnvTypeError(f"controller {name!r}: its factory returned a {type(controller).__name__}, "
+                                  "which lacks reset(meas, sample) / step(meas, now, nxt, **kw) (a Controller)")
+    return controller

@@ -55,9 +55,17 @@ import mujoco
 import numpy as np
 from gymnasium.wrappers import TimeLimit as _TimeLimit
 
-from .actions import ACTION_MODES, ActionMode, make_action_mode
+from .actions import (
+    ACTION_MODES,
+    ACTION_SCALE_DEFAULTS,
+    ActionMode,
+    action_mode_class,
+    action_mode_names,
+    make_action_mode,
+)
+from .balancer import Balancer
 from .constants import TICK
-from .controllers import CONTROLLERS, Controller, OffsetFilter, make_controller
+from .controllers import CONTROLLERS, Controller, OffsetFilter, controller_names, make_controller
 from .errors import BalanceEnvError, BalanceEnvRuntimeError, BalanceEnvTypeError, BalanceEnvValueError, did_you_mean
 from .observations import OBS_CLIP, OBSERVATION_EXTRAS, OBSERVATION_SCALES, ObservationLayout
 from .options import finite_vector, positive_int, real
@@ -67,7 +75,7 @@ from .pushes import PushConfig, PushGenerator, PushRecord, scripted_push
 from .randomization import TRAINING_WORLDS, WorldMixture, training_world
 from .render import EnvRenderer
 from .rewards import REWARD_TERMS, Reward
-from .robot import RobotSpec, hoap1
+from .robot import RobotSpec, get_robot, robot_name
 from .rollout import Rollout
 from .sensing import SENSING_MODES, SensingConfig, Sensor, make_sensor
 from .sensors import Measurement
@@ -85,7 +93,11 @@ observation extras; the ``-v1`` / ``-v0`` ids default to the nominal world (the 
 contact, oracle sensing) and the base observation."""
 
 _RESET_OPTIONS = ("world", "mass_factors", "trunk_com_offset", "pushes")
-_OFFSET_MODES = ("joint_offset", "residual_joint_offset", "joint_residual")
+
+
+def _offset_modes() -> list[str]:
+    """The action modes whose offsets ``action_filter`` low-passes (their ``offset_filter``)."""
+    return [m for m in action_mode_names() if action_mode_class(m).offset_filter]
 
 
 def _names(value) -> list:
@@ -150,11 +162,16 @@ class BalanceEnv(gym.Env):
     """A humanoid on a floor, a pattern, random pushes, and the balancer as baseline.
 
     Args:
-        robot: the :class:`RobotSpec` (default: HOAP-1).
+        robot: a :class:`RobotSpec` or a robot's name (:func:`balance_env.robot.robot_names`;
+            default: ``"hoap1"``, HOAP-1).
         pattern: ``"stand"``, ``"walk"`` or a :class:`Pattern`.
-        action_mode: one of :data:`ACTION_MODES` (see :mod:`balance_env.actions`).
-        controller: a balancer controller name (:data:`balance_env.controllers.CONTROLLERS`)
-            for the balancer modes; ``joint_residual`` always uses ``open_loop``.
+        action_mode: one of :data:`ACTION_MODES` or a registered mode
+            (:func:`balance_env.actions.action_mode_names`; see :mod:`balance_env.actions`).
+        controller: for the modes that act on the balancer, a balancer controller name
+            (:data:`balance_env.controllers.CONTROLLERS`, or a registered controller that
+            builds a :class:`~balance_env.balancer.Balancer`); ``joint_residual`` (and
+            any mode without ``uses_balancer``) uses ``open_loop``, or a registered
+            controller that is not a Balancer.
         control_period: seconds between agent actions (a multiple of the 1 ms tick).
         episode_duration: seconds until truncation, at least one control period; default:
             the pattern's length plus 1 s for walking, 10 s for standing.  The env
@@ -184,6 +201,8 @@ class BalanceEnv(gym.Env):
         reward_weights: weights of the reward terms, overriding any of :data:`REWARD_TERMS`.
         render_mode: ``"rgb_array"`` or ``"human"``.
         width, height: rendered image size (positive integers, pixels).
+        **scales: the scale options of a registered action mode's own
+            (its ``scale_defaults`` outside :data:`balance_env.actions.ACTION_SCALE_DEFAULTS`).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
@@ -211,22 +230,25 @@ class BalanceEnv(gym.Env):
         height: int = 360,
         **unknown: Any,
     ):
-        if unknown:
+        own_scales = self._own_scales(action_mode)
+        if set(unknown) - set(own_scales):
+            unknown = {k: v for k, v in unknown.items() if k not in own_scales}
             allowed = [p for p in inspect.signature(BalanceEnv.__init__).parameters if p not in ("self", "unknown")]
+            allowed += own_scales
             raise BalanceEnvTypeError(f"unknown BalanceEnv argument(s) {sorted(unknown)}; allowed: {allowed}"
                                       f"{_hint(sorted(unknown), allowed)}")
-        robot = hoap1() if robot is None else robot
-        if not isinstance(robot, RobotSpec):
-            raise BalanceEnvTypeError(f"robot must be a RobotSpec, got {type(robot).__name__}")
+        if not isinstance(robot, (RobotSpec, str, type(None))):
+            raise BalanceEnvTypeError(f"robot must be a RobotSpec or a robot's name, got {type(robot).__name__}")
+        robot = get_robot(robot)
         if len(robot.feet) != 2 or min(robot.foot_body_ids) < 0 or min(robot.sole_site_ids) < 0:
             raise BalanceEnvValueError(f"robot {robot.name!r} must have two feet with sole sites, "
                                        f"got feet={robot.feet!r}")
         self.spec_robot = robot
-        with _suggesting(action_mode, ACTION_MODES):
-            self.action = make_action_mode(action_mode, robot.n_joints, gain_range=gain_range,
-                                           weight_range=weight_range, residual_scale=residual_scale,
-                                           joint_residual_scale=joint_residual_scale,
-                                           joint_offset_scale=joint_offset_scale)
+        self.robot_name = robot_name(robot)
+        self.action = make_action_mode(action_mode, robot.n_joints, gain_range=gain_range,
+                                       weight_range=weight_range, residual_scale=residual_scale,
+                                       joint_residual_scale=joint_residual_scale,
+                                       joint_offset_scale=joint_offset_scale, **unknown)
         self.action_mode = action_mode
         self.pattern_name, self.pattern = self._pattern_of(robot, pattern)
         if self.pattern.theta.shape[1] != robot.n_joints:
@@ -234,11 +256,11 @@ class BalanceEnv(gym.Env):
                                        f"robot has {robot.n_joints}")
         self.controller_name = self._controller_of(self.action, controller)
         self.action_filter = real(action_filter, "action_filter", lo=0.0, unit="s")
-        if self.action_filter > 0 and action_mode not in _OFFSET_MODES:
+        if self.action_filter > 0 and not self.action.offset_filter:
             # refused rather than ignored: posture_offset's offsets go into phase 2, not to the
             # servos, and the other modes have no offsets, so the filter would do nothing
             raise BalanceEnvValueError(f"action_filter={self.action_filter:g} s applies to the action modes "
-                                       f"{', '.join(_OFFSET_MODES)} only, not {action_mode!r}; "
+                                       f"{', '.join(_offset_modes())} only, not {action_mode!r}; "
                                        f"use action_filter=0")
         self.n_sub, self.control_period = self._period_of(control_period)
         if episode_duration is None:
@@ -279,6 +301,11 @@ class BalanceEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(self.layout.size,), dtype=np.float32)
 
         self.controller: Controller = make_controller(self.controller_name, robot)
+        if isinstance(self.controller, Balancer) != self.action.uses_balancer:
+            need = "acts on the balancer: its controller must be a Balancer" if self.action.uses_balancer else \
+                "runs without a balancer: its controller must not be a Balancer"
+            raise BalanceEnvValueError(f"action_mode {action_mode!r} {need}, but controller "
+                                       f"{self.controller_name!r} builds a {type(self.controller).__name__}")
         self.sim: Simulation | None = None
         self.rollout: Rollout | None = None
         self._rng_noise = np.random.default_rng(0)
@@ -310,14 +337,27 @@ class BalanceEnv(gym.Env):
         return WorldConfig.coerce(world)
 
     @staticmethod
+    def _own_scales(action_mode) -> list[str]:
+        """The scale options of ``action_mode``'s own (none for an unknown mode: its name is
+        reported by :func:`~balance_env.actions.make_action_mode`)."""
+        if not isinstance(action_mode, str) or action_mode not in action_mode_names():
+            return []
+        return [k for k in action_mode_class(action_mode).scale_defaults if k not in ACTION_SCALE_DEFAULTS]
+
+    @staticmethod
     def _controller_of(action: ActionMode, controller) -> str:
+        """The controller's name; a registered one is checked once built (Balancer or not,
+        as the mode needs)."""
+        registered = [c for c in controller_names() if c not in CONTROLLERS]
         if not action.uses_balancer:
-            if controller not in (None, "open_loop"):
-                raise BalanceEnvValueError(f"action_mode {action.name!r} runs without a balancer; controller "
-                                           f"must be None or 'open_loop', got {controller!r}")
-            return "open_loop"
+            if controller is None or (isinstance(controller, str) and controller in ("open_loop", *registered)):
+                return "open_loop" if controller is None else controller
+            raise BalanceEnvValueError(f"action_mode {action.name!r} runs without a balancer; controller "
+                                       f"must be None or 'open_loop'"
+                                       f"{' or a registered controller that is not a Balancer' if registered else ''}"
+                                       f", got {controller!r}")
         controller = "cog_jacobian" if controller is None else controller
-        balancers = [c for c in CONTROLLERS if c != "open_loop"]
+        balancers = [c for c in CONTROLLERS if c != "open_loop"] + registered
         if not isinstance(controller, str) or controller not in balancers:
             raise BalanceEnvValueError(f"unknown controller {controller!r} for action_mode {action.name!r}; "
                                        f"allowed: {', '.join(balancers)}{_hint(controller, balancers)}")
@@ -383,7 +423,7 @@ class BalanceEnv(gym.Env):
         if "pushes" in options:
             gen = None
         self.controller = make_controller(self.controller_name, spec)
-        if self.action_filter > 0 and self.action_mode in _OFFSET_MODES:
+        if self.action_filter > 0 and self.action.offset_filter:
             self.controller = OffsetFilter(self.controller, self.action_filter)
         self.rollout = Rollout(sim, self.controller, self.pattern, sense=self._measure, pushes=gen,
                                check_period=self.n_sub)

@@ -8,6 +8,14 @@ alone.  Every robot is a :class:`~balance_env.robot_spec.RobotSpec` made by
 :func:`balance_env.mjcf.from_mjcf`; this module re-exports both, so
 ``from balance_env.robot import RobotSpec, RobotSpecError, hoap1`` works.
 
+**Robots by name.**  :data:`ROBOTS` is the table of the built-in robots (name -> its
+factory); :func:`register_robot` adds one at run time (a ``RobotSpec``, or a factory
+of one, built once), :func:`unregister_robot` removes it.  Wherever a robot is taken
+(``BalanceEnv(robot=)``, ``gym.make(id, robot=)``, ``make_suite``, ``run_episode``,
+``balance-evaluate --robot``, ``balance-train --robot``, the paper run) it may be a
+``RobotSpec`` or a name; :func:`get_robot` resolves either, ``None`` being
+:data:`DEFAULT_ROBOT`, and :func:`robot_name` gives a robot's registered name.
+
 Rooms: :mod:`.robot_spec` (the frozen description, at the bottom of the package),
 :mod:`.mjcf` (the builder, above the standing-posture IK) and this module (named robots).
 They are flat modules, not a ``robot/`` package: a package whose ``__init__`` re-exports
@@ -18,12 +26,16 @@ low-level module imported the description from it, which is an import cycle.
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
+import re
+import threading
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
+from .errors import BalanceEnvTypeError
 from .mjcf import DEFAULT_SERVO, from_mjcf
+from .registries import Registry
 from .robot_spec import RobotSpec, RobotSpecError
 
 __all__ = [
@@ -38,6 +50,13 @@ __all__ = [
     "BIPED25_XML",
     "strider",
     "STRIDER_XML",
+    "ROBOTS",
+    "DEFAULT_ROBOT",
+    "register_robot",
+    "unregister_robot",
+    "robot_names",
+    "get_robot",
+    "robot_name",
 ]
 
 ASSETS = Path(__file__).resolve().parent / "assets"
@@ -94,3 +113,83 @@ def strider() -> RobotSpec:
     here in the style of public humanoid collections (see the file's header), with
     nothing added for this project."""
     return from_mjcf(STRIDER_XML, trunk="pelvis", feet=("foot_right", "foot_left"), name="strider")
+
+
+#: The built-in robots: name -> factory (each builds its RobotSpec once per process).
+ROBOTS: dict[str, Callable[[], RobotSpec]] = {
+    "hoap1": hoap1,
+    "biped25": biped25,
+    "strider": strider,
+}
+#: The robot of every default: the env, the suites, the benchmark, the paper run.
+DEFAULT_ROBOT = "hoap1"
+
+_REGISTRY: Registry[RobotSpec | Callable[[], RobotSpec]] = Registry("robot", ROBOTS)
+_built: dict[str, RobotSpec] = {}
+_lock = threading.RLock()
+
+
+def register_robot(name: str, robot: RobotSpec | Callable[[], RobotSpec]) -> None:
+    """Make ``robot`` (a :class:`RobotSpec`, or a zero-argument factory of one, called
+    once, at first use) available by ``name`` in this process."""
+    if not isinstance(robot, RobotSpec) and not callable(robot):
+        raise BalanceEnvTypeError(f"robot {name!r} must be a RobotSpec or a zero-argument function returning "
+                                  f"one, got {type(robot).__name__}")
+    _REGISTRY.register(name, robot)
+
+
+def unregister_robot(name: str) -> None:
+    """Undo :func:`register_robot` (a built-in robot cannot be removed)."""
+    with _lock:
+        _REGISTRY.unregister(name)
+        _built.pop(name, None)
+
+
+def robot_names() -> tuple[str, ...]:
+    """The robots' names: the built-in ones (:data:`ROBOTS`), then those registered."""
+    return _REGISTRY.names()
+
+
+def get_robot(robot: str | RobotSpec | None = None) -> RobotSpec:
+    """The :class:`RobotSpec` of ``robot``: a spec is itself, a name that of its entry
+    (built once), ``None`` the :data:`DEFAULT_ROBOT`.  An unknown name is an error
+    listing the known ones; anything else a type error."""
+    if isinstance(robot, RobotSpec):
+        return robot
+    if robot is None:
+        robot = DEFAULT_ROBOT
+    if not isinstance(robot, str):
+        raise BalanceEnvTypeError(f"a robot is a RobotSpec or a name ({', '.join(robot_names())}), got "
+                                  f"{type(robot).__name__}")
+    with _lock:
+        if robot not in _built:
+            entry = _REGISTRY.get(robot)
+            spec = entry if isinstance(entry, RobotSpec) else entry()
+            if not isinstance(spec, RobotSpec):
+                raise BalanceEnvTypeError(f"robot {robot!r}: its factory returned a {type(spec).__name__}, "
+                                          "not a RobotSpec")
+            _built[robot] = spec
+        return _built[robot]
+
+
+def _plain(text: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", text.lower())
+
+
+def robot_name(robot: str | RobotSpec | None) -> str:
+    """The registered name of ``robot`` (a name is checked and returned, ``None`` is
+    :data:`DEFAULT_ROBOT`); a spec that no name gives is known by its own
+    ``RobotSpec.name``."""
+    if robot is None or isinstance(robot, str):
+        get_robot(robot)  # checks it
+        return DEFAULT_ROBOT if robot is None else robot
+    spec = get_robot(robot)
+    with _lock:
+        for name, built in _built.items():
+            if built is spec:
+                return name
+    # a robot not looked up by name yet: the names its own name could be (HOAP-1: hoap1)
+    for name in robot_names():
+        if _plain(name) == _plain(spec.name) and get_robot(name) is spec:
+            return name
+    return spec.name
