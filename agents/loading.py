@@ -37,18 +37,18 @@ import numpy as np
 import yaml
 
 import balance_env  # noqa: F401  (registers the ids)
-from balance_env.actions import make_action_mode
+from balance_env.actions import action_mode_names, make_action_mode
 from balance_env.env import BalanceEnv
 from balance_env.errors import (
     BalanceEnvFileError,
     BalanceEnvTypeError,
     BalanceEnvValueError,
 )
-from balance_env.robot import hoap1
+from balance_env.robot import DEFAULT_ROBOT, get_robot
 
 from .envs import limit_threads
 from .files import CONFIG_NAME, find_run_config, find_vecnormalize, zoo_params_dir
-from .hparams import ACTION_MODES, ALGO_NAMES, DEFAULT_ACTION_MODE, normalize_kwargs
+from .hparams import ALGO_NAMES, DEFAULT_ACTION_MODE, normalize_kwargs
 from .models import get_algo_class
 from .safeload import (
     ObsNormalization,
@@ -199,9 +199,9 @@ def _resolve_path(spec: str, path_s: str) -> Path:
 
 
 def _modes_with(n_actions: int) -> list[str]:
-    """The action modes whose action has ``n_actions`` numbers (on HOAP-1)."""
-    n_joints = hoap1().n_joints
-    return [m for m in ACTION_MODES if make_action_mode(m, n_joints).size() == n_actions]
+    """The action modes whose action has ``n_actions`` numbers (on the default robot, HOAP-1)."""
+    n_joints = get_robot(DEFAULT_ROBOT).n_joints
+    return [m for m in action_mode_names() if make_action_mode(m, n_joints).size() == n_actions]
 
 
 def _no_mode_error(path: Path) -> BalanceEnvValueError:
@@ -215,7 +215,7 @@ def _no_mode_error(path: Path) -> BalanceEnvValueError:
         pass
     return BalanceEnvValueError(f"{path}: no {CONFIG_NAME} in {path.resolve().parent} or its parent and no "
                                 f"rl-zoo3 args.yml beside it; pass the model's action_mode (one of "
-                                f"{', '.join(ACTION_MODES)}; balance-evaluate: --agent-action-mode) and its "
+                                f"{', '.join(action_mode_names())}; balance-evaluate: --agent-action-mode) and its "
                                 f"env_kwargs (--agent-env-kwargs){hint}")
 
 
@@ -277,8 +277,8 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
                                    f"or 'ALGO:NAME' with ALGO one of: {', '.join(ALGO_NAMES)}")
     if not path_s:
         raise BalanceEnvValueError(f"agent spec {spec!r} has no model path after '{algo}:'")
-    if action_mode is not None and action_mode not in ACTION_MODES:
-        raise BalanceEnvValueError(f"unknown action_mode {action_mode!r}; allowed: {', '.join(ACTION_MODES)}")
+    if action_mode is not None and action_mode not in action_mode_names():
+        raise BalanceEnvValueError(f"unknown action_mode {action_mode!r}; allowed: {', '.join(action_mode_names())}")
     if env_kwargs is not None and not isinstance(env_kwargs, dict):
         raise BalanceEnvTypeError(f"env_kwargs must be a dict, got {type(env_kwargs).__name__}")
     trust = trusted(trust)

@@ -60,6 +60,7 @@ import yaml
 
 import balance_env
 from balance_env.errors import BalanceEnvLockedError, did_you_mean
+from balance_env.robot import DEFAULT_ROBOT, robot_names
 
 from . import sweep as sweep_mod
 from .config import ConfigError, RunConfig, TrainingOptions, version_changes, versions
@@ -120,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--env-kwargs", default=None, metavar="JSON",
                    help="extra BalanceEnv keyword arguments as a JSON object, merged over the YAML's env_kwargs "
                         "(e.g. '{\"episode_duration\": 0.5, \"world\": {\"com_noise\": 0.001}}')")
+    g.add_argument("--robot", default=None, metavar="NAME",
+                   help=f"the robot: {', '.join(robot_names())} (default {DEFAULT_ROBOT}); recorded as the run's "
+                        "env_kwargs robot")
     g.add_argument("--hyperparams-file", default=None, metavar="YAML",
                    help="read the entry from this file instead of the bundled hyperparams/<algo>.yml")
     g = p.add_argument_group("evaluation, logging, saving")
@@ -227,6 +231,19 @@ def _apply_common_overrides(cfg: RunConfig, args) -> None:
             setattr(cfg.training, key, str(Path(v).resolve()) if key == "tensorboard_log" else v)
 
 
+def _apply_robot(cfg: RunConfig, args) -> None:
+    """``--robot NAME``: the env's ``robot`` argument (``env_kwargs``)."""
+    if args.robot is None:
+        return
+    names = robot_names()
+    if args.robot not in names:
+        raise ConfigError(f"unknown robot {args.robot!r}; known: {', '.join(names)}{did_you_mean(args.robot, names)}")
+    given = cfg.env_kwargs.get("robot")
+    if given is not None and given != args.robot:
+        raise ConfigError(f"--robot {args.robot} conflicts with env_kwargs robot: {given}")
+    cfg.env_kwargs = {**cfg.env_kwargs, "robot": args.robot}
+
+
 def _command(argv: list[str]) -> str:
     return shlex.join(["train.py", *argv])
 
@@ -265,6 +282,7 @@ def config_new(args, argv) -> RunConfig:
                     source={"hyperparams_file": hp_file, "key": key})
     _apply_hp_overrides(cfg, _cli_hp(args))
     cfg.env_kwargs = {**cfg.env_kwargs, **_parse_env_kwargs(args.env_kwargs)}
+    _apply_robot(cfg, args)
     _apply_common_overrides(cfg, args)
     return _finish(cfg, argv)
 
@@ -301,6 +319,7 @@ def config_rerun(args, argv) -> RunConfig:
         cfg.seed = args.seed
     _apply_hp_overrides(cfg, _cli_hp(args))
     cfg.env_kwargs = {**cfg.env_kwargs, **_parse_env_kwargs(args.env_kwargs)}
+    _apply_robot(cfg, args)
     _apply_common_overrides(cfg, args)
     if old.env_spec and old.env_spec != yaml.safe_load(dump_yaml(_env_spec(cfg.env_id))):
         warnings.warn(f"the registration of {cfg.env_id} changed since {args.config} was written "
@@ -337,7 +356,7 @@ def config_resume(args, argv) -> tuple[RunConfig, Path]:
                           f"inside a run folder written by train.py")
     cfg = read_config(cfg_path)
     _check_same(cfg, args, f"run being resumed ({cfg_path})")
-    for opt in ("seed", "hyperparams", "env_kwargs", "hyperparams_file", "config"):
+    for opt in ("seed", "hyperparams", "env_kwargs", "hyperparams_file", "config", "robot"):
         if getattr(args, opt) is not None:
             raise ConfigError(f"--{opt.replace('_', '-')} cannot be combined with --resume (the run's "
                               f"{CONFIG_NAME} fixes it); start a new run instead")

@@ -14,7 +14,8 @@ period's last tick, as in the benchmark).  Writes under ``results/paper/`` (or
 * ``paper_runs.json``: the pushes and, per run, whether it fell, the COG tracking RMS
   and the largest COG error — the numbers the README quotes.
 
-``--docs [DIR]`` copies those files (the ones the README shows: :data:`DOCS_FILES`) into
+``--robot NAME`` runs them on another robot (:func:`balance_env.robot.robot_names`;
+default hoap1, the paper's).  ``--docs [DIR]`` copies those files (the ones the README shows: :data:`DOCS_FILES`) into
 ``docs/`` (or DIR).  Needs ``MUJOCO_GL=egl`` (set by default here) on a headless machine.
 """
 
@@ -34,12 +35,13 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .controllers import make_controller  # noqa: E402
+from .errors import BalanceEnvError  # noqa: E402
 from .fileio import atomic_write  # noqa: E402
 from .pattern import Pattern  # noqa: E402
 from .patterns import named_pattern  # noqa: E402
 from .plots import _plt, save_figure  # noqa: E402
 from .pushes import PushConfig, PushGenerator  # noqa: E402
-from .robot import RobotSpec, hoap1  # noqa: E402
+from .robot import DEFAULT_ROBOT, RobotSpec, get_robot, robot_names  # noqa: E402
 from .rollout import Rollout  # noqa: E402
 from .sim import Simulation  # noqa: E402
 
@@ -153,10 +155,11 @@ def write_mp4(frames: list, path: Path) -> bool:
 
 
 def reproduce(out: Path = DEFAULT_OUT, which=("stand", "walk"), seed: int = 1, video: bool = True,
-              strips: bool = True) -> dict:
+              strips: bool = True, robot: RobotSpec | str | None = None) -> dict:
     """Run, plot and write the simulations ``which`` into ``out``; returns the report
-    (what ``paper_runs.json`` holds).  Frames are rendered only for videos or strips."""
-    spec = hoap1()
+    (what ``paper_runs.json`` holds).  Frames are rendered only for videos or strips.
+    ``robot``: a :class:`RobotSpec` or a robot's name (default: HOAP-1)."""
+    spec = get_robot(robot)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report = {}
@@ -215,13 +218,19 @@ def main(argv=None) -> None:
                     help="copy the figures, videos and numbers the README shows into DIR (default docs/)")
     ap.add_argument("--only", choices=("stand", "walk"), help="only one of the two simulations")
     ap.add_argument("--seed", type=int, default=1, help="push seed (default 1)")
+    ap.add_argument("--robot", default=DEFAULT_ROBOT, metavar="NAME",
+                    help=f"the robot: {', '.join(robot_names())} (default {DEFAULT_ROBOT})")
     ap.add_argument("--no-video", action="store_true", help="skip the MP4 files")
     ap.add_argument("--no-strips", action="store_true", help="skip the snapshot strips (no frames rendered "
                     "without videos either)")
     args = ap.parse_args(argv)
+    try:
+        get_robot(args.robot)
+    except BalanceEnvError as exc:
+        ap.error(str(exc))
     which = (args.only,) if args.only else ("stand", "walk")
     t0 = time.perf_counter()
-    reproduce(args.out, which, args.seed, not args.no_video, not args.no_strips)
+    reproduce(args.out, which, args.seed, not args.no_video, not args.no_strips, args.robot)
     print(f"done in {time.perf_counter() - t0:.0f} s; files in {args.out}/")
     if args.docs is not None:
         copied = copy_to_docs(args.out, args.docs)

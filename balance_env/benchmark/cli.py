@@ -64,6 +64,13 @@ Examples:
       --controllers open_loop,cog_jacobian,cog_jacobian_robust --reference open_loop --out results/reporting
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
       --agent-env-kwargs '{"observation_extras": "all"}'
+  python evaluate.py --robot strider --suite stand-levels --controllers open_loop,cog_jacobian
+
+``--robot NAME`` runs the suites on another robot (``balance_env.robot.robot_names``; default
+hoap1): its scenarios are drawn for that robot and name it, and so does the manifest.  Suites,
+controllers and robots registered in Python (``balance_env.benchmark.suites.register_suite``,
+``balance_env.controllers.register_controller``, ``balance_env.robot.register_robot``;
+docs/extending.md) are taken by name when :func:`main` is called from that process.
 """
 
 from __future__ import annotations
@@ -80,11 +87,13 @@ import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+from ..actions import action_mode_names
 from ..constants import TICK
 from ..env import ACTION_MODES
 from ..errors import BalanceEnvError, BalanceEnvValueError, did_you_mean
 from ..fileio import atomic_write, folder_lock
 from ..plots import plot_envelope, plot_fall_rates
+from ..robot import DEFAULT_ROBOT, get_robot, robot_name, robot_names
 from .report import comparison_table, pooled_comparison_table, pooled_report, report
 from .runner import (
     CHECK_PERIOD,
@@ -98,7 +107,15 @@ from .runner import (
 )
 from .stats import DEFAULT_REFERENCE, summarize, summarize_draws
 from .store import ResultsFolder, make_manifest, read_records
-from .suites import DISCRIMINATING_SUITES, DRAW_SPLITS, SUITES, Scenario, make_suite, scenario_hash
+from .suites import (
+    BUILTIN_SUITES,
+    DISCRIMINATING_SUITES,
+    DRAW_SPLITS,
+    Scenario,
+    get_suite,
+    make_suite,
+    scenario_hash,
+)
 
 __all__ = [
     "DEFAULT_SUITES", "DEFAULT_ANALYTIC", "AGENT_SUITES", "DEFAULT_AGENTS", "DEFAULT_EPISODES", "default_episodes",
@@ -117,29 +134,28 @@ DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust", "cog_jac
 #: an agent episode costs 5–10 analytic ones, so the rest are left to ``--controllers``.
 AGENT_SUITES = ("stand-model-push", "walk-model-push")
 DEFAULT_AGENTS = {"stand": "ppo:stand_residual_ppo", "walk": "ppo:walk_residual_ppo_600k"}
-#: Episodes of the standard comparison: per level in a level suite, in all otherwise (40 scenarios a suite:
-#: a fall-rate difference of 0.2 whose discordant scenarios go one way is significant, McNemar p < 0.05,
-#: with probability 0.84 and p < 0.01 with probability 0.56; 0.3 with 0.99 / 0.94).
-DEFAULT_EPISODES = {"stand-model-push": 10, "walk-model-push": 10, "stand-soft-servo": 10, "stand-sustained": 8,
-                    "stand-slope": 10}
-DEFAULT_EPISODES_OTHER = 40  # the discriminating suites without levels
-DEFAULT_EPISODES_FIRST_RELEASE = 4  # the suites outside DISCRIMINATING_SUITES: stand-levels, walk-levels, ...
+#: Episodes of the built-in suites without ``--episodes`` (each :class:`~balance_env.benchmark.suites.Suite`'s
+#: ``default_episodes``): per level in a level suite, in all otherwise; 40 scenarios a discriminating suite (a
+#: fall-rate difference of 0.2 whose discordant scenarios go one way is significant, McNemar p < 0.05, with
+#: probability 0.84 and p < 0.01 with probability 0.56; 0.3 with 0.99 / 0.94), 4 a level in the others.
+DEFAULT_EPISODES = {name: su.default_episodes for name, su in BUILTIN_SUITES.items()}
 
 
 def default_episodes(suite: str) -> int:
-    """The episodes a suite runs without ``--episodes``."""
-    if suite in DEFAULT_EPISODES:
-        return DEFAULT_EPISODES[suite]
-    return DEFAULT_EPISODES_OTHER if suite in DISCRIMINATING_SUITES else DEFAULT_EPISODES_FIRST_RELEASE
+    """The episodes a suite runs without ``--episodes`` (its ``Suite.default_episodes``)."""
+    return get_suite(suite).default_episodes
 
 
-def default_controllers(suite: str) -> list[str]:
+def default_controllers(suite: str, robot: str | None = None) -> list[str]:
     """The controllers a suite runs without ``--controllers``: :data:`DEFAULT_ANALYTIC`,
     plus the pattern's agent of :data:`DEFAULT_AGENTS` in :data:`AGENT_SUITES` (if
     bundled), and every bundled agent of the pattern in the suites outside
-    :data:`~balance_env.benchmark.suites.DISCRIMINATING_SUITES` (stand-levels, walk-levels, ...)."""
+    :data:`~balance_env.benchmark.suites.DISCRIMINATING_SUITES` (stand-levels, walk-levels, ...).
+    On a robot other than the default (``robot``), no agent: the bundled ones act on HOAP-1."""
     out = list(DEFAULT_ANALYTIC)
-    if suite not in DISCRIMINATING_SUITES:
+    if robot is not None and robot_name(robot) != DEFAULT_ROBOT:
+        return out if get_suite(suite).discriminating else out[:2]
+    if not get_suite(suite).discriminating:
         return out[:2] + bundled_controllers(suite)
     if suite in AGENT_SUITES:
         agent = DEFAULT_AGENTS["stand" if suite.startswith("stand") else "walk"]
@@ -207,9 +223,10 @@ _SCENARIO_KEYS = ("pattern", "pushes", "control_period", "episode_duration", "wo
 
 
 def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict:
-    if action_mode is not None and action_mode not in ACTION_MODES:
-        raise BalanceEnvValueError(f"--agent-action-mode {action_mode!r}; allowed: {', '.join(ACTION_MODES)}"
-                                   f"{did_you_mean(action_mode, ACTION_MODES)}")
+    modes = action_mode_names()
+    if action_mode is not None and action_mode not in modes:
+        raise BalanceEnvValueError(f"--agent-action-mode {action_mode!r}; allowed: {', '.join(modes)}"
+                                   f"{did_you_mean(action_mode, modes)}")
     env_kwargs = None
     if env_kwargs_json is not None:
         try:
@@ -231,6 +248,9 @@ def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict
                 f"episode (pattern, pushes, episode_duration and world come from the suite's scenarios, "
                 f"control_period is the benchmark's {period:g} s): the value would be ignored; leave "
                 f"{'it' if len(clash) == 1 else 'them'} out")
+        if "robot" in env_kwargs:
+            raise BalanceEnvValueError("--agent-env-kwargs sets robot: the robot is the suite's, give it with "
+                                       "--robot")
     return {"action_mode": action_mode, "env_kwargs": env_kwargs}
 
 
@@ -273,12 +293,13 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
 
 
 def _open_folder(path: Path, suite: str, seed: int, episodes: int, controllers: list[str], agent_options: dict,
-                 resume: bool, locks: contextlib.ExitStack) -> ResultsFolder:
+                 resume: bool, locks: contextlib.ExitStack, robot: str | None = None) -> ResultsFolder:
     """The results folder of one suite and scenario seed, locked (its lock held by
     ``locks``) and checked (nothing written yet but the lock file)."""
-    scenarios = make_suite(suite, episodes, seed)
+    scenarios = make_suite(suite, episodes, seed, robot)
     agents = {c: agent_fingerprint(c) for c in controllers if is_agent(c)}
-    manifest = make_manifest(suite, seed, episodes, scenarios, scenario_hash(scenarios), agent_options, agents)
+    manifest = make_manifest(suite, seed, episodes, scenarios, scenario_hash(scenarios), agent_options, agents,
+                             robot=robot_name(robot))
     folder = ResultsFolder(path, manifest, scenarios)
     locks.enter_context(folder.lock())
     folder.open(resume)
@@ -294,7 +315,7 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
                out: Path,
                workers: int = 1, resume: bool = False, backend: str = "process", plots: bool = False,
                progress: bool = False, agent_options: dict | None = None,
-               reference: str | None = DEFAULT_REFERENCE) -> dict[str, dict]:
+               reference: str | None = DEFAULT_REFERENCE, robot: str | None = None) -> dict[str, dict]:
     """Run every suite with its controllers; every folder is locked and checked before
     anything runs.
 
@@ -304,14 +325,16 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
     suite: its ``comparison.md``) is locked for the whole run
     (:meth:`~balance_env.benchmark.store.ResultsFolder.lock`): a folder another process
     is writing is a :class:`~balance_env.errors.BalanceEnvLockedError` naming its pid,
-    raised before anything is written.  Returns the summaries."""
+    raised before anything is written.  ``robot``: a robot's name (default: the
+    default robot; its scenarios name it).  Returns the summaries."""
     agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
     suites = list(suites)
     n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
     with contextlib.ExitStack() as locks:
         if len(suites) > 1:
             _lock(locks, Path(out))
-        folders = [(s, _open_folder(Path(out) / s, s, seed, n_of[s], controllers[s], agent_options, resume, locks))
+        folders = [(s, _open_folder(Path(out) / s, s, seed, n_of[s], controllers[s], agent_options, resume, locks,
+                                    robot))
                    for s in suites]
         summaries = {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress,
                                  agent_options, reference)
@@ -376,7 +399,7 @@ def _pool(folders: dict[int, ResultsFolder], suite: str, controllers: list[str],
 def run_draws(suites: Iterable[str], controllers: dict[str, list[str]], episodes: int | dict[str, int],
               draws: Iterable[int], out: Path, workers: int = 1, resume: bool = False, backend: str = "process",
               plots: bool = False, progress: bool = False, agent_options: dict | None = None,
-              reference: str | None = DEFAULT_REFERENCE) -> dict[str, dict]:
+              reference: str | None = DEFAULT_REFERENCE, robot: str | None = None) -> dict[str, dict]:
     """Run every suite on every scenario draw (suite seed) in ``draws`` and pool them.
 
     Each draw is a complete results folder, ``out/<suite>/seed-<S>/`` (:func:`draw_folder`:
@@ -400,13 +423,14 @@ def run_draws(suites: Iterable[str], controllers: dict[str, list[str]], episodes
         if len(suites) > 1:
             _lock(locks, Path(out))
         results = _run_draws(suites, controllers, n_of, draws, Path(out), workers, resume, backend, plots, progress,
-                             agent_options, reference, locks)
+                             agent_options, reference, locks, robot)
     return results
 
 
 def _run_draws(suites: list[str], controllers: dict[str, list[str]], n_of: dict[str, int], draws: list[int],
                out: Path, workers: int, resume: bool, backend: str, plots: bool, progress: bool,
-               agent_options: dict, reference: str | None, locks: contextlib.ExitStack) -> dict[str, dict]:
+               agent_options: dict, reference: str | None, locks: contextlib.ExitStack,
+               robot: str | None = None) -> dict[str, dict]:
     """:func:`run_draws` with ``out`` locked as needed; the other locks are taken into ``locks``."""
     folders: dict[str, dict[int, ResultsFolder]] = {}
     for su in suites:
@@ -417,7 +441,7 @@ def _run_draws(suites: list[str], controllers: dict[str, list[str]], n_of: dict[
                 raise BalanceEnvValueError(f"{base} holds a single-seed run ({name}); the draws of --suite-seeds "
                                            "would be mixed with it: use another --out")
         folders[su] = {s: _open_folder(draw_folder(out, su, s), su, s, n_of[su], controllers[su], agent_options,
-                                       resume, locks) for s in draws}
+                                       resume, locks, robot) for s in draws}
     results: dict[str, dict] = {}
     for su in suites:
         summaries = {s: _run_one(folder, su, controllers[su], s, n_of[su], workers, backend, plots, progress,
@@ -470,6 +494,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"the controller the others are compared with, paired on the same scenarios (fall-rate "
                          f"difference, bootstrap interval, McNemar p) (default {DEFAULT_REFERENCE})")
     ap.add_argument("--seed", type=int, default=None, help="scenario seed (default 0)")
+    ap.add_argument("--robot", default=None, metavar="NAME",
+                    help=f"the robot every suite runs on: {', '.join(robot_names())} or one registered "
+                         f"with balance_env.robot.register_robot (default {DEFAULT_ROBOT}); the scenarios and the "
+                         "manifest name it; the bundled agents (HOAP-1's) are left out of the defaults on another")
     ap.add_argument("--suite-seeds", default=None, metavar="LIST",
                     help="run every suite on several scenario draws and pool them: comma-separated suite seeds "
                          "(e.g. 100,101,102), or 'development' (" + ",".join(map(str, DRAW_SPLITS["development"]))
@@ -500,15 +528,16 @@ def build_parser() -> argparse.ArgumentParser:
 def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
     suites = _split(args.suite, "suite")
     for s in suites:
-        if s not in SUITES:
-            raise BalanceEnvValueError(f"unknown suite {s!r}; suites are: {', '.join(SUITES)}{did_you_mean(s, SUITES)}")
+        get_suite(s)  # an unknown one: the error lists the suites
+    if args.robot is not None:
+        get_robot(args.robot)  # an unknown one: the error lists the robots; a broken one fails here
     if args.episodes is not None and args.episodes < 1:
         raise BalanceEnvValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.workers < 1:
         raise BalanceEnvValueError(f"--workers must be >= 1, got {args.workers}")
     agent_options = _agent_options(args.agent_action_mode, args.agent_env_kwargs)
     if args.controllers is None:
-        per_suite = {s: default_controllers(s) for s in suites}
+        per_suite = {s: default_controllers(s, args.robot) for s in suites}
     else:
         given = _split(args.controllers, "controllers")
         per_suite = {s: given for s in suites}
@@ -606,10 +635,10 @@ def main(argv=None) -> int:
         plots = not args.no_plots and _plots_available(ap.prog)
         if draws is None:
             run_suites(suites, per_suite, episodes, 0 if args.seed is None else args.seed, args.out, args.workers,
-                       args.resume, args.backend, plots, not args.quiet, agent_options, args.reference)
+                       args.resume, args.backend, plots, not args.quiet, agent_options, args.reference, args.robot)
         else:
             run_draws(suites, per_suite, episodes, draws, args.out, args.workers, args.resume, args.backend,
-                      plots, not args.quiet, agent_options, args.reference)
+                      plots, not args.quiet, agent_options, args.reference, args.robot)
     except BalanceEnvError as exc:
         print(f"{ap.prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -2,14 +2,17 @@
 
 Controllers (:func:`controller_names`): the analytic ones by name (``open_loop``,
 ``cog_jacobian``, ``legs_only``, ``ankles_only``, ``cog_jacobian_clamped``,
-``cog_jacobian_world``, ``cog_jacobian_guarded``), ``joint_residual`` (the environment
+``cog_jacobian_world``, ``cog_jacobian_guarded``, ..., and those registered with
+:func:`balance_env.controllers.register_controller`), ``joint_residual`` (the environment
 in its pure-RL mode with a zero action: open loop again, through the other code path,
 as a check), and learned policies: a :class:`balance_env.policies.Policy` object, or its
 name ``PREFIX:REST`` resolved through the registry of :mod:`balance_env.policies` (saved
 agents ``ppo:PATH`` / ``sac:PATH`` or bundled ones ``ppo:NAME``, :func:`bundled_controllers`,
 from the loaders ``balance_env.agents`` registers as entry points).
 
-A scenario's ``world`` (a :class:`balance_env.world.WorldSample` dict) is built with
+A scenario runs on its robot (:attr:`Scenario.robot`, by name; the default robot when
+it names none) unless a robot is given.  A scenario's ``world`` (a
+:class:`balance_env.world.WorldSample` dict) is built with
 :func:`balance_env.world.build_model` and simulated by ``Simulation(..., world=)`` (servo
 and floor departures at run time); its sensing, when not the oracle, is the sensor of
 :func:`balance_env.sensing.make_sensor` (noise from a generator fixed by the scenario's
@@ -35,13 +38,14 @@ import gymnasium as gym
 import numpy as np
 
 from ..constants import TICK
-from ..controllers import CONTROLLERS, make_controller
+from ..controllers import controller_names as _controller_names
+from ..controllers import make_controller
 from ..env import BalanceEnv
 from ..errors import BalanceEnvTypeError, BalanceEnvValueError
 from ..pattern import Pattern
 from ..patterns import named_pattern
 from ..policies import Policy, is_policy_name, load_policy, policy_loader, policy_loaders
-from ..robot import RobotSpec, hoap1
+from ..robot import RobotSpec, get_robot, robot_name
 from ..rollout import Rollout, StepStatus
 from ..sensing import SensingConfig, make_sensor
 from ..sensors import Measurement
@@ -62,8 +66,10 @@ CheckHook = Callable[[Simulation], None]
 
 
 def controller_names() -> list[str]:
-    """The named (non-agent) controllers the runner knows."""
-    return [*CONTROLLERS, "joint_residual"]
+    """The named (non-agent) controllers the runner knows: every controller of
+    :func:`balance_env.controllers.controller_names` (built in and registered), and
+    ``joint_residual``."""
+    return [*_controller_names(), "joint_residual"]
 
 
 def is_agent(name) -> bool:
@@ -107,7 +113,7 @@ def check_controller(name: str, action_mode: str | None = None) -> None:
     the safe loader refuses, the rl extra missing).  Cheap: no model is loaded."""
     if not isinstance(name, str):
         raise BalanceEnvTypeError(f"a controller must be a string, got {type(name).__name__}")
-    if name in CONTROLLERS or name == "joint_residual":
+    if name in controller_names():
         return
     if is_policy_name(name):
         policy_loader(name).check(name, action_mode)
@@ -194,6 +200,10 @@ def _run_env(name: str, policy: Policy | None, sc: Scenario, spec: RobotSpec, pu
         # the id's registered arguments first (e.g. the -v2 ids' observation extras), then the run's
         registered = dict(gym.spec(agent.env_id).kwargs) if agent.env_id in gym.registry else {}
         env_kwargs = {**registered, **agent.env_kwargs}
+        trained_on = env_kwargs.pop("robot", None)
+        if trained_on is not None and robot_name(trained_on) != robot_name(spec):
+            raise BalanceEnvValueError(f"agent {name!r} acts on robot {robot_name(trained_on)!r}; the scenario is "
+                                       f"for robot {robot_name(spec)!r}")
         env_kwargs["action_mode"] = agent.action_mode
         period = env_kwargs.get("control_period", CHECK_PERIOD * TICK)
         if abs(period - CHECK_PERIOD * TICK) > 1e-12:
@@ -225,7 +235,19 @@ def _run_env(name: str, policy: Policy | None, sc: Scenario, spec: RobotSpec, pu
             return mon.result(bool(term), round(env.sim.time, 3) if term else None, False)
 
 
-def run_episode(controller: str | Policy, sc: Scenario, spec: RobotSpec | None = None,
+def _robot_of(sc: Scenario, spec: RobotSpec | str | None) -> RobotSpec:
+    """The robot an episode runs on: ``spec`` if given (a scenario that names another
+    robot is refused), else the scenario's own (:attr:`Scenario.robot`), else the default."""
+    if spec is None:
+        return get_robot(sc.robot)
+    robot = get_robot(spec)
+    if sc.robot is not None and robot_name(robot) != sc.robot:
+        raise BalanceEnvValueError(f"scenario {sc.suite}[{sc.index}] is for robot {sc.robot!r}, not "
+                                   f"{robot_name(robot)!r}: its pushes and durations were drawn for that robot")
+    return robot
+
+
+def run_episode(controller: str | Policy, sc: Scenario, spec: RobotSpec | str | None = None,
                 impulse_scale: float | None = None, *, action_mode: str | None = None,
                 env_kwargs: dict | None = None, on_check: CheckHook | None = None) -> dict:
     """Run one scenario with one controller; returns the episode's metrics.
@@ -237,8 +259,9 @@ def run_episode(controller: str | Policy, sc: Scenario, spec: RobotSpec | None =
     pushes' magnitude, in N·s.  ``action_mode`` and ``env_kwargs`` (policy names only)
     describe a model saved without them (e.g. one rl-baselines3-zoo trained); they are
     handed to the name's loader.  ``on_check(sim)`` is called at every fall check (every
-    10 ms, after the period's last tick), e.g. to record the trajectory."""
-    spec = spec or hoap1()
+    10 ms, after the period's last tick), e.g. to record the trajectory.  ``spec``: the
+    robot (a :class:`RobotSpec` or a name; default: the scenario's, :attr:`Scenario.robot`)."""
+    spec = _robot_of(sc, spec)
     by_name = isinstance(controller, str)
     if (action_mode is not None or env_kwargs is not None) and not (by_name and is_agent(controller)):
         raise BalanceEnvValueError(f"action_mode/env_kwargs apply to agents (ALGO:PATH) only, not to {controller!r}")
@@ -251,17 +274,17 @@ def run_episode(controller: str | Policy, sc: Scenario, spec: RobotSpec | None =
             raise BalanceEnvTypeError(f"a controller is a name or a policy (predict, env_id, action_mode, "
                                       f"env_kwargs), got {type(controller).__name__}")
         return _run_env(repr(controller), controller, sc, spec, pushes, on_check)
-    if controller in CONTROLLERS:
-        return _run_analytic(controller, sc, spec, pushes, on_check)
     if controller == "joint_residual":
         return _run_env(controller, None, sc, spec, pushes, on_check)
+    if controller in _controller_names():
+        return _run_analytic(controller, sc, spec, pushes, on_check)
     if not is_agent(controller):
         raise _unknown(controller)
     policy = load_policy(controller, action_mode=action_mode, env_kwargs=env_kwargs)
     return _run_env(controller, policy, sc, spec, pushes, on_check)
 
 
-def envelope_search(controller: str, sc: Scenario, spec: RobotSpec | None = None,
+def envelope_search(controller: str, sc: Scenario, spec: RobotSpec | str | None = None,
                     hi: float = 5.0, tol: float = 0.05, **agent_options: Any) -> dict:
     """Largest single push survived along the scenario's push direction (bisection to
     ``tol`` N·s below ``hi``); ``agent_options`` as for :func:`run_episode`."""

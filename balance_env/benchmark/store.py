@@ -1,7 +1,8 @@
 """A suite's results folder: ``manifest.json`` and ``episodes.jsonl``, read strictly,
 written by one process at a time.
 
-The manifest names the suite, seed, scenario list and its SHA-256, the hash of the code
+The manifest names the suite, seed, robot (its registered name), scenario list and its
+SHA-256, the hash of the code
 that decides results (:func:`code_hash`), the versions of the libraries that do
 (:func:`library_versions`), the environment's dynamics version and ids
 (:func:`env_version`: ``balance_env.ENV_VERSION``, the ``-vN`` of the registered ids,
@@ -48,6 +49,7 @@ from .. import STAND_ID, WALK_ID
 from ..env import ENV_VERSION
 from ..errors import BalanceEnvFileError, BalanceEnvValueError
 from ..fileio import atomic_write, folder_lock
+from ..robot import DEFAULT_ROBOT
 from .suites import Scenario
 
 __all__ = [
@@ -97,10 +99,12 @@ def env_version() -> dict:
 
 
 def make_manifest(suite: str, seed: int, episodes: int, scenarios: Sequence[Scenario], scenario_list_hash: str,
-                  agent_options: dict | None = None, agents: dict[str, str] | None = None) -> dict:
+                  agent_options: dict | None = None, agents: dict[str, str] | None = None,
+                  robot: str = DEFAULT_ROBOT) -> dict:
     """The manifest of a run (what must agree for ``--resume`` to continue it);
-    ``agents``: controller -> :func:`~balance_env.benchmark.runner.agent_fingerprint`."""
-    return {"suite": suite, "seed": seed, "episodes": episodes, "scenario_hash": scenario_list_hash,
+    ``agents``: controller -> :func:`~balance_env.benchmark.runner.agent_fingerprint`;
+    ``robot``: the robot's registered name (:func:`balance_env.robot.robot_name`)."""
+    return {"suite": suite, "seed": seed, "episodes": episodes, "robot": robot, "scenario_hash": scenario_list_hash,
             "code": code_hash(), "versions": library_versions(), "env": env_version(),
             "agent_options": dict(agent_options or {"action_mode": None, "env_kwargs": None}),
             "agents": dict(agents or {}), "scenarios": [s.as_dict() for s in scenarios]}
@@ -245,6 +249,10 @@ class ResultsFolder:
             if not resume:
                 raise BalanceEnvValueError(f"{d} already holds results; pass --resume to continue them or choose "
                                            "another --out")
+            old_robot, new_robot = old.get("robot", DEFAULT_ROBOT), new.get("robot", DEFAULT_ROBOT)
+            if old_robot != new_robot:
+                raise BalanceEnvValueError(f"{d} holds results of robot {old_robot!r}, this run is for "
+                                           f"{new_robot!r}: use another --out")
             if old["scenario_hash"] != new["scenario_hash"]:
                 raise BalanceEnvValueError(
                     f"{d} holds another scenario list (hash {str(old['scenario_hash'])[:12]}, this run "

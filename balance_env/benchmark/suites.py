@@ -59,6 +59,18 @@ the paper's simulation did), to show what the oracle is worth.
   U[2, 4] °/s towards a uniform direction, up to the level :data:`SLOPE_LEVELS` (°,
   reached by 6 s at the latest), then stays; no pushes.
 
+**Suites by name.**  Every suite is a :class:`Suite` record: its name, its fixed seed
+id (the scenario generator of suite seed ``s`` is ``default_rng([s, id, 20021])``; the
+id is written in the record, never taken from a position in a list, so adding a suite
+re-seeds no other), its pattern, the unit of its levels, its default episodes and its
+builder.  :data:`BUILTIN_SUITES` holds the built-in ones (:data:`SUITES` their names);
+:func:`register_suite` adds one at run time (an id another suite has is refused, unless
+it says it shares that suite's draws, as the ``-oracle`` twins do), :func:`suite_names`
+lists them all and :func:`get_suite` finds one.  A suite made for a robot other than
+the default (``make_suite(..., spec="strider")``) names it in each scenario
+(:attr:`Scenario.robot`); the default robot's scenarios carry no name, so their hashes
+are those they always had.
+
 Scenario draws: a suite's seed (the *suite seed*) draws one scenario list, a
 **draw**; ``evaluate.py --suite-seeds`` runs a suite on several draws and pools them
 (``docs/draws.md``).  The draws are split once and for all: :data:`DEVELOPMENT_DRAWS`
@@ -72,22 +84,24 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 
 import numpy as np
 
 from ..errors import BalanceEnvTypeError, BalanceEnvValueError
 from ..pattern import Pattern
-from ..patterns import named_pattern
+from ..patterns import PATTERNS, named_pattern
 from ..pushes import make_push
-from ..robot import RobotSpec, hoap1
+from ..registries import Registry, RegistryError
+from ..robot import DEFAULT_ROBOT, RobotSpec, get_robot, robot_name
 from ..world import REALISTIC_WORLD, WorldConfig
 
 __all__ = [
     "SUITES", "STAND_LEVELS", "WALK_LEVELS", "ENVELOPE_DIRECTIONS", "MODEL_ERROR", "MODEL_PUSH_STAND_LEVELS",
     "MODEL_PUSH_WALK_LEVELS", "TRUNK_COM_SHIFT", "model_error_world", "SOFT_STAND_LEVELS", "SUSTAINED_LEVELS",
     "SLOPE_LEVELS", "LEVEL_UNITS", "SUITE_WORLD", "DEVELOPMENT_DRAWS", "REPORTING_DRAWS", "DRAW_SPLITS",
-    "DISCRIMINATING_SUITES", "Scenario", "make_suite", "scenario_hash", "level_unit",
+    "DISCRIMINATING_SUITES", "Scenario", "make_suite", "scenario_hash", "level_unit", "Suite", "SuiteBuilder",
+    "BUILTIN_SUITES", "SuiteIdError", "register_suite", "unregister_suite", "suite_names", "get_suite",
 ]
 
 STAND_LEVELS = (0.5, 0.75, 1.0, 1.25, 1.5)
@@ -105,28 +119,6 @@ TRUNK_COM_SHIFT = 0.025
 SUITE_WORLD = dict(REALISTIC_WORLD)
 _SOFT = {**SUITE_WORLD, "kp_scale": (0.2, 0.5)}
 _ORACLE = None  # sensing: the simulator's true state
-DISCRIMINATING_SUITES = (
-    "stand-model-push", "walk-model-push", "stand-model-error", "stand-model-error-oracle", "walk-model-error",
-    "walk-model-error-oracle", "stand-soft-servo", "walk-soft-servo", "stand-sustained", "stand-slope",
-)
-SUITES = ("stand-levels", "stand-random", "walk-levels", "walk-random", "walk-mismatch", "envelope",
-          *DISCRIMINATING_SUITES)
-_SUITE_IDS = {name: k for k, name in enumerate(SUITES)}
-# the two sensings of one model-error suite draw the same worlds
-_SUITE_IDS["stand-model-error-oracle"] = _SUITE_IDS["stand-model-error"]
-_SUITE_IDS["walk-model-error-oracle"] = _SUITE_IDS["walk-model-error"]
-#: The unit of a suite's push level ("" for the suites without levels).
-LEVEL_UNITS = {"stand-levels": "× J_cap", "stand-random": "", "walk-levels": "N·s", "walk-random": "",
-               "walk-mismatch": "", "envelope": "N·s", "stand-model-push": "× J_cap", "walk-model-push": "N·s",
-               "stand-model-error": "", "stand-model-error-oracle": "", "walk-model-error": "",
-               "walk-model-error-oracle": "", "stand-soft-servo": "× J_cap", "walk-soft-servo": "",
-               "stand-sustained": "N", "stand-slope": "°"}
-
-
-def level_unit(suite: str) -> str:
-    """The unit of ``suite``'s push levels (``"× J_cap"``, ``"N·s"``, ``"N"``, ``"°"``;
-    ``""`` where it has none)."""
-    return LEVEL_UNITS.get(suite, "× J_cap" if suite.startswith("stand") else "N·s")
 ENVELOPE_DIRECTIONS = 16
 
 #: The development draws (suite seeds): for tuning and diagnosis, as often as one likes.  Suite seed 0
@@ -148,7 +140,11 @@ class Scenario:
     ``world``, a whole :class:`balance_env.world.WorldSample` dict (servos, floor, contact,
     sensing too).  ``world`` is left out of :meth:`as_dict` when ``None``, so a scenario
     without one hashes by its other fields alone (the hashes that results of the suites
-    without worlds carry stay valid)."""
+    without worlds carry stay valid).  ``robot`` is the registered name of the robot it
+    was drawn for (:func:`balance_env.robot.robot_name`), ``None`` for the default robot
+    (:data:`balance_env.robot.DEFAULT_ROBOT`), and left out of :meth:`as_dict` then, for
+    the same reason; :func:`~balance_env.benchmark.runner.run_episode` runs a scenario
+    on its robot."""
 
     suite: str
     index: int
@@ -159,12 +155,14 @@ class Scenario:
     mass_factors: tuple[float, ...] | None = None
     trunk_com_offset: tuple[float, float, float] | None = None
     world: dict | None = None
+    robot: str | None = None
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
         d["pushes"] = [dict(p) for p in self.pushes]
-        if self.world is None:
-            del d["world"]
+        for key in ("world", "robot"):
+            if d[key] is None:
+                del d[key]
         return d
 
     @classmethod
@@ -280,59 +278,234 @@ def _discriminating(name: str, episodes: int, spec: RobotSpec, rng: np.random.Ge
     return out
 
 
-def make_suite(name: str, episodes: int, seed: int = 0, spec: RobotSpec | None = None) -> list[Scenario]:
+def _stand_levels(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    out: list[Scenario] = []
+    pat = named_pattern(spec, "stand")
+    for level in STAND_LEVELS:
+        for _ in range(episodes):
+            t, d = float(rng.uniform(1.0, 2.0)), float(rng.uniform(0, 2 * np.pi))
+            out.append(Scenario(name, len(out), "stand", 5.0, (_push_dict(spec, pat, t, level, d, "jcap"),), level))
+    return out
+
+
+def _stand_random(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    out: list[Scenario] = []
+    pat = named_pattern(spec, "stand")
+    for _ in range(episodes):
+        out.append(Scenario(name, len(out), "stand", 10.0, _random_pushes(spec, pat, rng, 10.0, 0.25, 1.0)))
+    return out
+
+
+def _walk(spec: RobotSpec) -> tuple[Pattern, float, float, float]:
+    """The walk, its episode duration (the walk + 1 s) and the window of its single supports."""
+    pat = named_pattern(spec, "walk")
+    lo, hi = _walk_window(pat)
+    return pat, round(pat.duration + 1.0, 3), lo, hi
+
+
+def _walk_levels(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    out: list[Scenario] = []
+    pat, dur, lo, hi = _walk(spec)
+    for level in WALK_LEVELS:
+        for _ in range(episodes):
+            t, d = float(rng.uniform(lo, hi)), float(rng.uniform(0, 2 * np.pi))
+            push = _push_dict(spec, pat, t, level, d, "Ns")
+            out.append(Scenario(name, len(out), "walk", dur, (push,), level))
+    return out
+
+
+def _walk_random(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    out: list[Scenario] = []
+    pat, dur, _, _ = _walk(spec)
+    for _ in range(episodes):
+        out.append(Scenario(name, len(out), "walk", dur, _random_pushes(spec, pat, rng, dur, 0.1, 0.4)))
+    return out
+
+
+def _walk_mismatch(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    out: list[Scenario] = []
+    _, dur, _, _ = _walk(spec)
+    nb = spec.template.nbody
+    for _ in range(episodes):
+        f = np.ones(nb)
+        f[1:] = rng.uniform(0.9, 1.1, nb - 1)
+        off = rng.uniform(-0.01, 0.01, 3)
+        out.append(Scenario(name, len(out), "walk", dur, (), None,
+                            tuple(float(x) for x in f), tuple(float(x) for x in off)))
+    return out
+
+
+def _envelope(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    out: list[Scenario] = []
+    for pattern_name in ("stand", "walk"):
+        pat = named_pattern(spec, pattern_name)
+        if pattern_name == "stand":
+            t, dur = 1.5, 4.0
+        else:
+            t, dur = _mid_single_support(pat), round(pat.duration + 1.0, 3)
+        for k in range(ENVELOPE_DIRECTIONS):
+            d = 2 * np.pi * k / ENVELOPE_DIRECTIONS
+            out.append(Scenario(name, len(out), pattern_name, dur, (_push_dict(spec, pat, t, 1.0, d, "Ns"),), None))
+    return out
+
+
+#: ``builder(name, episodes, spec, rng) -> [Scenario]``: a suite's scenario list, ``episodes``
+#: per level (or in all), for robot ``spec``, drawn from ``rng`` alone; scenario ``k`` has
+#: ``suite=name`` and ``index=k``.
+SuiteBuilder = Callable[[str, int, RobotSpec, np.random.Generator], list[Scenario]]
+
+
+@dataclasses.dataclass(frozen=True)
+class Suite:
+    """One benchmark suite.
+
+    Attributes:
+        name: its name (``--suite``).
+        id: its seed id: suite seed ``s`` draws from ``default_rng([s, id, 20021])``.
+            Fixed, and another suite's only where the two share their draws on purpose
+            (``shares_draws_with``).
+        pattern: the pattern its scenarios run (``"stand"`` / ``"walk"``; ``None``: both).
+        builder: the scenario list (:data:`SuiteBuilder`).
+        level_unit: the unit of its levels (``"× J_cap"``, ``"N·s"``, ``"N"``, ``"°"``;
+            ``""``: it has none).
+        default_episodes: the episodes ``balance-evaluate`` runs without ``--episodes``
+            (per level in a level suite, in all otherwise).
+        discriminating: one of :data:`DISCRIMINATING_SUITES` (a model-error, servo,
+            sustained-push or slope world, realistic sensing: the standard comparison).
+        shares_draws_with: the suite whose id (and so whose draws) this one takes on
+            purpose (the ``-oracle`` twins: the same worlds, sensed another way).
+    """
+
+    name: str
+    id: int
+    pattern: str | None
+    builder: SuiteBuilder
+    level_unit: str = ""
+    default_episodes: int = 4
+    discriminating: bool = False
+    shares_draws_with: str | None = None
+
+
+#: The built-in suites, in :data:`SUITES` order.  Their ids are frozen: they are the
+#: positions the suites once had in ``SUITES`` (the ``-oracle`` twins share their base's),
+#: and every draw depends on them.
+BUILTIN_SUITES: dict[str, Suite] = {s.name: s for s in (
+    Suite("stand-levels", 0, "stand", _stand_levels, "× J_cap"),
+    Suite("stand-random", 1, "stand", _stand_random),
+    Suite("walk-levels", 2, "walk", _walk_levels, "N·s"),
+    Suite("walk-random", 3, "walk", _walk_random),
+    Suite("walk-mismatch", 4, "walk", _walk_mismatch),
+    Suite("envelope", 5, None, _envelope, "N·s"),
+    # the discriminating suites: 10 per level, 40 in all without levels (a fall-rate difference of 0.2
+    # whose discordant scenarios go one way is significant, McNemar p < 0.05, with probability 0.84)
+    Suite("stand-model-push", 6, "stand", _discriminating, "× J_cap", 10, True),
+    Suite("walk-model-push", 7, "walk", _discriminating, "N·s", 10, True),
+    Suite("stand-model-error", 8, "stand", _discriminating, "", 40, True),
+    Suite("stand-model-error-oracle", 8, "stand", _discriminating, "", 40, True, "stand-model-error"),
+    Suite("walk-model-error", 10, "walk", _discriminating, "", 40, True),
+    Suite("walk-model-error-oracle", 10, "walk", _discriminating, "", 40, True, "walk-model-error"),
+    Suite("stand-soft-servo", 12, "stand", _discriminating, "× J_cap", 10, True),
+    Suite("walk-soft-servo", 13, "walk", _discriminating, "", 40, True),
+    Suite("stand-sustained", 14, "stand", _discriminating, "N", 8, True),
+    Suite("stand-slope", 15, "stand", _discriminating, "°", 10, True),
+)}
+#: The built-in suites' names (:func:`suite_names`: with the registered ones).
+SUITES = tuple(BUILTIN_SUITES)
+#: The suites of the standard comparison.
+DISCRIMINATING_SUITES = tuple(n for n, su in BUILTIN_SUITES.items() if su.discriminating)
+#: The unit of a built-in suite's push level ("" for the suites without levels).
+LEVEL_UNITS = {n: su.level_unit for n, su in BUILTIN_SUITES.items()}
+
+
+class SuiteIdError(RegistryError):
+    """A suite whose seed id another suite has (it would draw that suite's scenarios)."""
+
+
+def _check_suite(name: str, suite: Suite) -> None:
+    if not isinstance(suite, Suite):
+        raise BalanceEnvTypeError(f"register a balance_env.benchmark.suites.Suite, got {type(suite).__name__}")
+    if not (isinstance(suite.id, int) and not isinstance(suite.id, bool) and suite.id >= 0):
+        raise BalanceEnvValueError(f"suite {name!r}: its id must be a non-negative integer, got {suite.id!r}")
+    if suite.pattern is not None and suite.pattern not in PATTERNS:
+        raise BalanceEnvValueError(f"suite {name!r}: pattern {suite.pattern!r}; allowed: {', '.join(PATTERNS)} or "
+                                   "None (several)")
+    if not callable(suite.builder):
+        raise BalanceEnvTypeError(f"suite {name!r}: its builder must be callable (name, episodes, spec, rng) -> "
+                                  f"[Scenario], got {type(suite.builder).__name__}")
+    if not isinstance(suite.level_unit, str):
+        raise BalanceEnvTypeError(f"suite {name!r}: level_unit must be a string, got {suite.level_unit!r}")
+    n = suite.default_episodes
+    if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+        raise BalanceEnvValueError(f"suite {name!r}: default_episodes must be a positive integer, got {n!r}")
+    twin = suite.shares_draws_with
+    if twin is not None and (twin not in _REGISTRY or _REGISTRY.get(twin).id != suite.id):
+        known = f" (its id is {_REGISTRY.get(twin).id})" if twin in _REGISTRY else ""
+        raise SuiteIdError(f"suite {name!r} shares the draws of {twin!r}, which is not a suite of id "
+                           f"{suite.id}{known}")
+    clash = [n for n, other in _REGISTRY.items() if other.id == suite.id
+             and (twin is None or (n != twin and other.shares_draws_with != twin))]
+    if clash:
+        used = sorted({other.id for _, other in _REGISTRY.items()})
+        raise SuiteIdError(f"suite {name!r}: id {suite.id} is the seed id of {', '.join(clash)}, so it would draw "
+                           f"the same random numbers; choose an id no suite has (taken: "
+                           f"{', '.join(map(str, used))}; e.g. {max(used) + 1}), or set shares_draws_with to "
+                           "draw the same ones on purpose")
+
+
+_REGISTRY: Registry[Suite] = Registry("suite", BUILTIN_SUITES, check=_check_suite)
+
+
+def register_suite(suite: Suite) -> Suite:
+    """Make ``suite`` available by its name in this process (:func:`make_suite`,
+    ``balance-evaluate --suite``); returns it.  A name taken is a
+    :class:`~balance_env.registries.DuplicateNameError`, an id another suite has a
+    :class:`SuiteIdError`."""
+    if not isinstance(suite, Suite):
+        raise BalanceEnvTypeError(f"register a balance_env.benchmark.suites.Suite, got {type(suite).__name__}")
+    return _REGISTRY.register(suite.name, suite)
+
+
+def unregister_suite(name: str) -> None:
+    """Undo :func:`register_suite` (a built-in suite cannot be removed)."""
+    _REGISTRY.unregister(name)
+
+
+def suite_names() -> tuple[str, ...]:
+    """Every suite's name: :data:`SUITES`, then those registered."""
+    return _REGISTRY.names()
+
+
+def get_suite(name: str) -> Suite:
+    """The :class:`Suite` of ``name``; an unknown name is an error listing the known ones."""
+    return _REGISTRY.get(name)
+
+
+def level_unit(suite: str) -> str:
+    """The unit of ``suite``'s push levels (``"× J_cap"``, ``"N·s"``, ``"N"``, ``"°"``;
+    ``""`` where it has none)."""
+    if suite in _REGISTRY:
+        return _REGISTRY.get(suite).level_unit
+    return "× J_cap" if suite.startswith("stand") else "N·s"
+
+
+def make_suite(name: str, episodes: int, seed: int = 0, spec: RobotSpec | str | None = None) -> list[Scenario]:
     """The scenario list of suite ``name``: ``episodes`` per level for the level
-    suites, in all for the others; ``envelope`` has 2 × 16 fixed scenarios."""
-    if name not in SUITES:
-        raise BalanceEnvValueError(f"unknown suite {name!r}; suites are: {', '.join(SUITES)}")
+    suites, in all for the others; ``envelope`` has 2 × 16 fixed scenarios.  ``spec``:
+    the robot (a :class:`RobotSpec` or a name; default :data:`balance_env.robot.DEFAULT_ROBOT`),
+    named in every scenario when it is not the default."""
+    suite = get_suite(name)
     if not (isinstance(episodes, int) and not isinstance(episodes, bool) and episodes >= 1):
         raise BalanceEnvValueError(f"episodes must be a positive integer, got {episodes!r}")
-    spec = spec or hoap1()
-    rng = np.random.default_rng([int(seed), _SUITE_IDS[name], 20021])
-    if name in DISCRIMINATING_SUITES:
-        return _discriminating(name, episodes, spec, rng)
-    out: list[Scenario] = []
-    if name == "stand-levels":
-        pat = named_pattern(spec, "stand")
-        for level in STAND_LEVELS:
-            for _ in range(episodes):
-                t, d = float(rng.uniform(1.0, 2.0)), float(rng.uniform(0, 2 * np.pi))
-                out.append(Scenario(name, len(out), "stand", 5.0, (_push_dict(spec, pat, t, level, d, "jcap"),), level))
-    elif name == "stand-random":
-        pat = named_pattern(spec, "stand")
-        for _ in range(episodes):
-            out.append(Scenario(name, len(out), "stand", 10.0, _random_pushes(spec, pat, rng, 10.0, 0.25, 1.0)))
-    elif name in ("walk-levels", "walk-random", "walk-mismatch"):
-        pat = named_pattern(spec, "walk")
-        dur = round(pat.duration + 1.0, 3)
-        lo, hi = _walk_window(pat)
-        if name == "walk-levels":
-            for level in WALK_LEVELS:
-                for _ in range(episodes):
-                    t, d = float(rng.uniform(lo, hi)), float(rng.uniform(0, 2 * np.pi))
-                    push = _push_dict(spec, pat, t, level, d, "Ns")
-                    out.append(Scenario(name, len(out), "walk", dur, (push,), level))
-        elif name == "walk-random":
-            for _ in range(episodes):
-                out.append(Scenario(name, len(out), "walk", dur, _random_pushes(spec, pat, rng, dur, 0.1, 0.4)))
-        else:
-            nb = spec.template.nbody
-            for _ in range(episodes):
-                f = np.ones(nb)
-                f[1:] = rng.uniform(0.9, 1.1, nb - 1)
-                off = rng.uniform(-0.01, 0.01, 3)
-                out.append(Scenario(name, len(out), "walk", dur, (), None,
-                                    tuple(float(x) for x in f), tuple(float(x) for x in off)))
-    else:  # envelope
-        for pattern_name in ("stand", "walk"):
-            pat = named_pattern(spec, pattern_name)
-            if pattern_name == "stand":
-                t, dur = 1.5, 4.0
-            else:
-                t, dur = _mid_single_support(pat), round(pat.duration + 1.0, 3)
-            for k in range(ENVELOPE_DIRECTIONS):
-                d = 2 * np.pi * k / ENVELOPE_DIRECTIONS
-                out.append(Scenario(name, len(out), pattern_name, dur, (_push_dict(spec, pat, t, 1.0, d, "Ns"),), None))
+    spec = get_robot(spec)
+    rng = np.random.default_rng([int(seed), suite.id, 20021])
+    out = list(suite.builder(name, episodes, spec, rng))
+    for k, sc in enumerate(out):
+        if not isinstance(sc, Scenario) or sc.suite != name or sc.index != k:
+            raise BalanceEnvValueError(f"suite {name!r}: its builder must return Scenarios of suite {name!r} with "
+                                       f"indices 0, 1, ...; item {k} is {sc!r}")
+    robot = robot_name(spec)
+    if robot != DEFAULT_ROBOT:
+        out = [dataclasses.replace(sc, robot=robot) for sc in out]
     return out
 
 
