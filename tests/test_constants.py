@@ -29,6 +29,7 @@ NOT_THE_TICK = {
     ("phase1.py", "_reference"): "a 1 mm floor on the COG height above the ZMP (keeps ζ finite)",
     ("rewards.py", "Reward.zmp_margin"): "a 1 mN sole-force threshold: which soles are in contact",
     ("benchmark/runner.py", "_Monitor.sample"): "a 1 mN sole-force threshold: which soles are in contact",
+    ("capturability.py", "step_limits"): "a 1 mm height: whether the swing sole starts in the air",
 }
 #: Files other changes own, that still write the tick as a number; remove an entry once fixed.
 PENDING: dict[str, str] = {}
