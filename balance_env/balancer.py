@@ -128,6 +128,19 @@ class BalancerConfig:
             millimetres, beyond 2δ, and is fed back in full, as in the paper's law.  The
             ZMP observer's offset, which carries the model error the sensing cannot see,
             is not gated.
+        servo_damping: a target-side damping time ``c`` (s), or 0 (off, the paper's law).
+            When on, the joint targets sent to the servos are phase 2's ʳᵉᶠθ_{i+1} minus
+            ``c (θ̇_measured − θ̇_ref)``, ``θ̇_ref = (ʳᵉᶠθ_{i+1} − ʳᵉᶠθ_i)/Δt``, clipped
+            to the joint limits; the balancer's own ʳᵉᶠθ (what phase 2 integrates and
+            the tracking filter's kinematics) is unchanged.  A position servo
+            ``τ = k_p (u − θ) − k_v θ̇`` then also resists the joints' velocity away from
+            the reference with ``k_p c``.  Why: a servo whose stiffness and damping are
+            both scaled down (kv/kp kept, the ``walk-soft-servo`` family) has its damping
+            ratio scaled by √(scale) (0.45 at kp × 0.2), and the underdamped whole-body
+            mode makes the stance sole rock onto an edge and the robot spin in yaw until
+            it falls, with or without the balancer (docs/diagnosis.md §7).  Only the
+            deviation from the reference velocity is damped, so the pattern's own motion
+            is not slowed.
     """
 
     joints: str | Sequence[str] = "whole_body"
@@ -147,6 +160,7 @@ class BalancerConfig:
     zmp_correction_limit: float = 0.0
     tracking_filter: float = 0.0
     tracking_tolerance: float = 0.0
+    servo_damping: float = 0.0
 
 
 class BalancerRecord(NamedTuple):
@@ -219,6 +233,7 @@ class Balancer:
             raise BalanceEnvValueError(f"zmp_correction_limit={config.zmp_correction_limit} needs the ZMP observer "
                                        f"(zmp_correction > 0), got zmp_correction={config.zmp_correction}")
         self._obs_limit = float(config.zmp_correction_limit)
+        self._damping = real(config.servo_damping, "servo_damping", lo=0.0, unit="s")
         self._last_com_vel = None
         self._need_polygon = self._need_polygon or self._zmp_obs is not None
         self._min_force = 0.5 * spec.total_mass * G
@@ -341,11 +356,14 @@ class Balancer:
         elif self._sole_frame:
             k = 0 if now.support_foot == "right" else 1
             com = _in_pattern_sole_frame(com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
+        prev = self.theta_ref
         if cfg.contact_guard:
             self._update_guard(meas, polygon)
             if self.guarded:
                 self._kin = None
                 theta, rec = self._guarded_step(com, now, nxt)
+                if self._damping > 0.0:
+                    theta = self._damped(theta, prev, meas)
                 return self._offset(theta, theta_offset), rec
         if self._tracking:
             com = self._tracked_com(com, now)
@@ -360,7 +378,14 @@ class Balancer:
         if self._tracking:  # the COG of ʳᵉᶠθ_{i+1}: that of θ_i plus what phase 2 realised
             self._kin = p2.com_kin + dx
         rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
+        if self._damping > 0.0:
+            return self._offset(self._damped(self.theta_ref, prev, meas), theta_offset), rec
         return self._offset(self.theta_ref, theta_offset), rec
+
+    def _damped(self, theta: np.ndarray, prev: np.ndarray, meas: Measurement) -> np.ndarray:
+        """The targets with the servo damping (``BalancerConfig.servo_damping``; new array)."""
+        return _damp_targets(theta, prev, np.asarray(meas.dtheta, dtype=float), self._damping / self._dt,
+                             self._damping, self.spec.lower, self.spec.upper)
 
     def _tracked_com(self, com: np.ndarray, now: PatternSample) -> np.ndarray:
         """The tracking filter (``BalancerConfig.tracking_filter``): the kinematic COG of
@@ -405,6 +430,16 @@ class Balancer:
                 self.guarded = False
         elif margin < self.config.guard_margin:
             self.guarded = True
+
+
+@njit
+def _damp_targets(theta, prev, dtheta, c_over_dt, c, lo, hi):
+    """``clip(θ − c (θ̇ − (θ − θ_prev)/Δt), lo, hi)`` per joint (new array)."""
+    out = np.empty(theta.shape[0])
+    for i in range(theta.shape[0]):
+        v = theta[i] - c * dtheta[i] + c_over_dt * (theta[i] - prev[i])
+        out[i] = min(max(v, lo[i]), hi[i])
+    return out
 
 
 @njit

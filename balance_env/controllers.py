@@ -50,6 +50,12 @@ name                              what it is
                                   within 20 mm (``zmp_correction_limit=0.02``), the model
                                   error it is for, so that a tilting floor is not read
                                   as a 40–50 mm COG error (docs/diagnosis.md §6)
+``cog_jacobian_damped``           ``cog_jacobian_compliant`` plus servo damping
+                                  (``servo_damping=0.012`` s): the targets also resist
+                                  the joints' velocity away from the reference, so
+                                  servos softened with their damping (kv/kp kept) are
+                                  not underdamped; without it the soft robots rock onto
+                                  a sole edge and spin (docs/diagnosis.md §7)
 ================================  ======================================================
 """
 
@@ -115,6 +121,9 @@ CONTROLLERS: dict[str, BalancerConfig | None] = {
     "cog_jacobian_compliant": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
                                              zmp_correction=1.0, zmp_correction_limit=0.02, tracking_filter=0.25,
                                              tracking_tolerance=0.002),
+    "cog_jacobian_damped": BalancerConfig(joints="whole_body", vertical="relative", damping_scale=0.5,
+                                          zmp_correction=1.0, zmp_correction_limit=0.02, tracking_filter=0.25,
+                                          tracking_tolerance=0.002, servo_damping=0.012),
 }
 
 

@@ -11,10 +11,16 @@ pattern (deg), and the RMS of ʳᵉᶠθ − ᶜᵐᵈθ (deg); then the falls. 
 only (issue 23's split, ``balance_env.benchmark.suites.DEVELOPMENT_DRAWS``): it refuses
 the reporting seeds.
 
+``--max-kp S`` runs only the scenarios whose servos are softer than ``kp × S`` (every
+soft-servo fall is below kp × 0.3).  ``--damping C`` wraps the controller, whatever it is
+(open loop too), in the target-side servo damping of ``BalancerConfig.servo_damping``:
+its targets minus ``C (θ̇_measured − θ̇_targets)`` (docs/diagnosis.md §7).
+
 Usage::
 
     python scripts/diagnose_soft_draws.py --seeds 1,2 --controller cog_jacobian_robust \
-        [--suite walk-model-push] [--indices 3,9] [--set tracking_filter=0.5 ...] [--workers 2]
+        [--suite walk-model-push] [--indices 3,9] [--set tracking_filter=0.5 ...] [--workers 2] \
+        [--max-kp 0.3] [--damping 0.012]
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import multiprocessing as mp
 
 import numpy as np
 
+from balance_env.balancer import _damp_targets
 from balance_env.benchmark.cli import default_episodes
 from balance_env.benchmark.runner import CHECK_PERIOD, _world_sim
 from balance_env.benchmark.suites import REPORTING_DRAWS, make_suite
@@ -44,13 +51,35 @@ def _parse(v: str):
     return {"True": True, "False": False}.get(v, v)
 
 
+class Damped:
+    """Any controller's targets with the target-side servo damping ``c`` (s)."""
+
+    def __init__(self, inner, c: float, spec, dt: float = 0.001):
+        self.inner, self.c, self.dt, self.spec, self.prev = inner, c, dt, spec, None
+
+    def reset(self, meas, sample):
+        self.prev = None
+        self.inner.reset(meas, sample)
+
+    def step(self, meas, now, nxt, **kw):
+        theta, rec = self.inner.step(meas, now, nxt, **kw)
+        theta = np.array(theta, dtype=float)
+        prev = theta if self.prev is None else self.prev
+        self.prev = theta
+        return _damp_targets(theta, prev, np.asarray(meas.dtheta, dtype=float), self.c / self.dt, self.c,
+                             self.spec.lower, self.spec.upper), rec
+
+
 def run(args):
-    suite, seed, index, name, overrides = args
+    suite, seed, index, name, overrides, damping = args
     spec = hoap1()
     sc = make_suite(suite, default_episodes(suite), seed, spec)[index]
     pat = named_pattern(spec, sc.pattern)
     sim, sense = _world_sim(sc, spec)
-    ro = Rollout(sim, make_controller(name, spec, **overrides), pat, sense=sense, check_period=CHECK_PERIOD)
+    ctrl = make_controller(name, spec, **overrides)
+    if damping:
+        ctrl = Damped(ctrl, damping, spec)
+    ro = Rollout(sim, ctrl, pat, sense=sense, check_period=CHECK_PERIOD)
     for p in sc.pushes:
         ro.schedule(Push(p["start"], tuple(p["impulse"]), p.get("duration", 0.05)))
     ro.reset()
@@ -81,6 +110,8 @@ def main() -> None:
     ap.add_argument("--controller", default="cog_jacobian_robust")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-kp", type=float, default=None, help="only servos softer than kp × this")
+    ap.add_argument("--damping", type=float, default=0.0, help="target-side servo damping c (s)")
     a = ap.parse_args()
     seeds = [int(s) for s in a.seeds.split(",")]
     if any(s in REPORTING_DRAWS for s in seeds):
@@ -88,16 +119,25 @@ def main() -> None:
     n = len(make_suite(a.suite, default_episodes(a.suite), seeds[0]))
     idx = [int(i) for i in a.indices.split(",")] if a.indices else list(range(n))
     overrides = {k: _parse(v) for k, v in (s.split("=", 1) for s in a.set)}
-    tasks = [(a.suite, s, i, a.controller, overrides) for s in seeds for i in idx]
+    tasks = []
+    for s in seeds:
+        scenarios = make_suite(a.suite, default_episodes(a.suite), s)
+        for i in idx:
+            kp = float((scenarios[i].world or {}).get("kp_scale", 1.0))
+            if a.max_kp is None or kp < a.max_kp:
+                tasks.append((a.suite, s, i, a.controller, overrides, a.damping))
     with mp.get_context("fork").Pool(a.workers) as pool:
         rows = pool.map(run, tasks, chunksize=1)
-    print(f"{a.suite} seeds {seeds}: {a.controller} {overrides}")
+    extra = f" + servo damping {a.damping} s" if a.damping else ""
+    extra += f", kp × < {a.max_kp}" if a.max_kp is not None else ""
+    print(f"{a.suite} seeds {seeds}: {a.controller} {overrides}{extra}")
     print("seed idx kp_scale  outcome        max_yaw  tilt  mod_rms")
     for s, i, kp, fell, t, yw, tl, md in rows:
         out = f"falls {t:5.2f}" if fell else "up"
         print(f"{s:4d} {i:3d} {kp:8.3f}  {out:12s} {yw:7.1f} {tl:6.2f} {md:6.3f}")
     print("falls:", sum(r[3] for r in rows), "of", len(rows),
           "at", [(r[0], r[1]) for r in rows if r[3]])
+    print(f"mean of the largest trunk yaw: {np.mean([r[5] for r in rows]):.1f} deg")
 
 
 if __name__ == "__main__":

@@ -202,3 +202,69 @@ def test_compliant_walks_where_others_fall(suite, seed, index, falls):
         assert run_episode(name, sc)["fallen"] is fell, name
     res = run_episode("cog_jacobian_compliant", sc)
     assert not res["fallen"] and not res["sim_unstable"], res
+
+
+def test_servo_damping_is_checked(spec):
+    with pytest.raises(BalanceEnvValueError, match="servo_damping.*>= 0"):
+        make_controller("cog_jacobian", spec, servo_damping=-0.01)
+
+
+def test_servo_damping_targets_by_hand():
+    """``clip(θ − c (θ̇ − (θ − θ_prev)/Δt), lo, hi)``: c = 0.01 s, Δt = 1 ms."""
+    from balance_env.balancer import _damp_targets
+
+    theta = np.array([0.10, 0.20, -0.30, 0.50])
+    prev = np.array([0.099, 0.20, -0.30, 0.50])  # the first joint's reference moves at 1 rad/s
+    dtheta = np.array([1.0, 2.0, -1.0, 10.0])
+    lo, hi = np.full(4, -1.0), np.array([1.0, 1.0, 1.0, 0.55])
+    out = _damp_targets(theta, prev, dtheta, 0.01 / 0.001, 0.01, lo, hi)
+    np.testing.assert_allclose(out, [0.10, 0.20 - 0.02, -0.30 + 0.01, 0.50 - 0.1], atol=1e-15)
+    out = _damp_targets(theta, prev, -dtheta, 0.01 / 0.001, 0.01, lo, hi)
+    np.testing.assert_allclose(out, [0.10 + 0.02, 0.20 + 0.02, -0.30 - 0.01, 0.55], atol=1e-15)
+
+
+def test_damped_is_compliant_plus_servo_damping(spec):
+    import dataclasses
+
+    assert CONTROLLERS["cog_jacobian_damped"] == dataclasses.replace(
+        CONTROLLERS["cog_jacobian_compliant"], servo_damping=0.012)
+
+
+def test_servo_damping_leaves_the_balancers_own_reference(spec):
+    """The damping acts on the targets only: ʳᵉᶠθ (what phase 2 integrates) is the same
+    as without it on the same measurements, and the targets differ by exactly the term."""
+    pat = named_pattern(spec, "walk")
+    sim = Simulation(spec, spec.make_model())
+    plain, damped = make_controller("cog_jacobian_compliant", spec), make_controller("cog_jacobian_damped", spec)
+    meas = sim.measure()
+    plain.reset(meas, pat.sample(0))
+    damped.reset(meas, pat.sample(0))
+    for i in range(50):
+        prev = damped.theta_ref.copy()
+        a, _ = plain.step(meas, pat.sample(i), pat.sample(i + 1))
+        b, _ = damped.step(meas, pat.sample(i), pat.sample(i + 1))
+        np.testing.assert_array_equal(plain.theta_ref, damped.theta_ref)
+        want = np.clip(a - 0.012 * (meas.dtheta - (a - prev) / 0.001), spec.lower, spec.upper)
+        np.testing.assert_allclose(b, want, atol=1e-12)
+        sim.step(b)
+        meas = sim.measure()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed,index,kp", [
+    # development draws: both open loop and compliant fall (yaw spin on a sole edge)
+    (0, 4, 0.202),
+    # compliant falls, open loop walks
+    (4, 19, 0.208),
+])
+def test_damped_walks_the_soft_servo_robots_that_fall(seed, index, kp):
+    """Soft servos with their damping scaled alike (kv/kp kept) are underdamped: the robot
+    rocks onto a stance-sole edge and spins; the servo damping keeps it walking."""
+    from balance_env.benchmark.runner import run_episode
+    from balance_env.benchmark.suites import make_suite
+
+    sc = make_suite("walk-soft-servo", 40, seed)[index]
+    assert abs(sc.world["kp_scale"] - kp) < 5e-4
+    assert run_episode("cog_jacobian_compliant", sc)["fallen"]
+    res = run_episode("cog_jacobian_damped", sc)
+    assert not res["fallen"] and not res["sim_unstable"], res
