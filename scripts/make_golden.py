@@ -23,6 +23,10 @@ strings ``"nan"``, ``"inf"``, ``"-inf"``):
   ``*-model-push`` for those of the ``-v2`` ids, whose default world those suites
   simulate), and the runner's zero-action ``joint_residual`` on the first scenario of
   ``stand-levels`` and of ``walk-levels``, via ``run_episode``.
+* ``controllers_added.jsonl``: the same records as ``controllers.jsonl`` for the
+  controllers of :data:`ADDED_CONTROLLERS`, named after ``controllers.jsonl`` was made
+  and recorded at a later commit (its own ``controllers_added.header.json``);
+  ``controllers.jsonl`` holds every other controller of ``CONTROLLERS``.
 
 ``header.json`` names the commit the files were made at, the library versions
 (:func:`balance_env.benchmark.store.library_versions` plus gymnasium and scipy), the
@@ -33,6 +37,7 @@ Usage (see docs/golden.md)::
 
     python scripts/make_golden.py --out tests/golden          # after a deliberate change
     python scripts/make_golden.py --out DIR --only envs       # one record set (no header)
+    python scripts/make_golden.py --out tests/golden --only controllers_added  # with its header
 
 It runs one process, one episode at a time.
 """
@@ -66,7 +71,17 @@ ENV_ACTION_SCALE = 1.0
 #: Versions recorded beside ``library_versions()``: they decide results too (gymnasium's
 #: action-space sampling, scipy in the pattern generator).
 EXTRA_VERSIONED = ("gymnasium", "scipy")
-SETS = ("controllers", "envs", "agents")
+SETS = ("controllers", "envs", "agents", "controllers_added")
+#: Controllers recorded in ``controllers_added.jsonl`` (with their own header), not in
+#: ``controllers.jsonl``: named after that file was made, so recorded at a later commit.
+ADDED_CONTROLLERS = ("cog_jacobian_compliant", "cog_jacobian_damped")
+#: The record sets with a header of their own (``<set>.header.json``), written with them.
+OWN_HEADER_SETS = ("controllers_added",)
+
+
+def header_name(record_set: str) -> str:
+    """The header file of a record set: ``header.json``, or its own."""
+    return f"{record_set}.header.json" if record_set in OWN_HEADER_SETS else "header.json"
 
 
 # ---------------------------------------------------------------------- values
@@ -221,13 +236,20 @@ def env_record(env_id: str, mode: str) -> dict:
 
 
 def controller_records(controllers=None, suites=None) -> Iterator[dict]:
+    """The ``controllers.jsonl`` records: every controller of ``CONTROLLERS`` but the
+    :data:`ADDED_CONTROLLERS` (or those given) × every suite (or those given)."""
     from balance_env.benchmark.suites import SUITES
     from balance_env.controllers import CONTROLLERS
 
-    for controller in controllers or CONTROLLERS:
+    for controller in controllers or [c for c in CONTROLLERS if c not in ADDED_CONTROLLERS]:
         for suite in suites or SUITES:
             for sc in suite_scenarios(suite):
                 yield episode_record(controller, suite, sc)
+
+
+def added_controller_records() -> Iterator[dict]:
+    """The ``controllers_added.jsonl`` records: :data:`ADDED_CONTROLLERS` × every suite."""
+    return controller_records(ADDED_CONTROLLERS)
 
 
 def env_records() -> Iterator[dict]:
@@ -273,11 +295,11 @@ def commit_of(root: Path) -> dict:
     return {"commit": head, "dirty": bool(dirty)}
 
 
-def header(sets: list[str]) -> dict:
+def header(sets: list[str], command: str = "python scripts/make_golden.py --out tests/golden") -> dict:
     root = source_root()
+    extra = {"controllers": list(ADDED_CONTROLLERS)} if sets == ["controllers_added"] else {}
     return {"format": FORMAT, **commit_of(root), "versions": versions(),
-            "command": "python scripts/make_golden.py --out tests/golden",
-            "sets": sets,
+            "command": command, "sets": sets, **extra,
             "parameters": {"suite_seed": SUITE_SEED, "suite_episodes": SUITE_EPISODES,
                            "scenarios_per_suite": SCENARIOS_PER_SUITE, "env_seed": ENV_SEED,
                            "env_steps": ENV_STEPS, "env_action_scale": ENV_ACTION_SCALE}}
@@ -301,7 +323,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, required=True, help="folder of the golden files (tests/golden)")
     parser.add_argument("--only", choices=SETS, action="append",
-                        help="write only this record set (repeatable); leaves header.json alone")
+                        help="write only this record set (repeatable); leaves header.json alone "
+                             "(a set with its own header, controllers_added, writes that)")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     root = source_root()
@@ -309,14 +332,21 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"balance_env from {balance_env.__file__} ({commit_of(root)})", flush=True)
     sets = args.only or list(SETS)
-    makers = {"controllers": controller_records, "envs": env_records, "agents": agent_records}
+    makers = {"controllers": controller_records, "envs": env_records, "agents": agent_records,
+              "controllers_added": added_controller_records}
+    # the provenance of the code the records come from, taken before any is made
+    own = {name: header([name], f"python scripts/make_golden.py --out tests/golden --only {name}")
+           for name in sets if name in OWN_HEADER_SETS}
+    shared = header([s for s in sets if s not in OWN_HEADER_SETS]) if not args.only else None
     total = 0.0
     for name in sets:
         n, cpu = write_set(args.out, name, makers[name]())
         total += cpu
         print(f"{name}: {n} records, {cpu:.1f} s CPU", flush=True)
-    if not args.only:
-        (args.out / "header.json").write_text(json.dumps(header(sets), indent=1, sort_keys=True) + "\n")
+    for name, head in own.items():
+        (args.out / header_name(name)).write_text(json.dumps(head, indent=1, sort_keys=True) + "\n")
+    if shared is not None:
+        (args.out / "header.json").write_text(json.dumps(shared, indent=1, sort_keys=True) + "\n")
     print(f"total {total:.1f} s CPU", flush=True)
     return 0
 

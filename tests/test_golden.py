@@ -3,7 +3,9 @@
 ``tests/golden/`` holds, made by ``scripts/make_golden.py`` at the commit its
 ``header.json`` names: every named controller × every suite on a small scenario list
 (``controllers.jsonl``), a seeded rollout of every registered id × action mode
-(``envs.jsonl``) and the bundled agents' episodes (``agents.jsonl``).  Each test here
+(``envs.jsonl``) and the bundled agents' episodes (``agents.jsonl``); the controllers
+named after that (``controllers_added.jsonl``, made at the commit of its own
+``controllers_added.header.json``) on the same scenarios.  Each test here
 recomputes a group of records with the code at hand (the script's own functions) and
 compares them exactly: floats bit for bit (``float.hex``), the type of every value too.
 A change of behaviour is then a decision (regenerate, with a CHANGELOG line:
@@ -28,7 +30,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 GOLDEN = Path(__file__).resolve().parent / "golden"
-SETS = ("controllers", "envs", "agents")
+SETS = ("controllers", "envs", "agents", "controllers_added")
+#: The record sets of controller episodes (their records are compared alike).
+CONTROLLER_SETS = ("controllers", "controllers_added")
 STEP_FIELDS = ("obs_sha256", "reward", "terminated", "truncated")
 MAX_REPORTED = 12
 
@@ -62,28 +66,42 @@ def _groups(name: str, key) -> list[str]:
         return []
 
 
+@functools.cache
+def header_of(record_set: str) -> dict:
+    """The header of a record set (``header.json``, or the set's own)."""
+    path = GOLDEN / mg.header_name(record_set)
+    assert path.is_file(), f"{path} is missing: python scripts/make_golden.py --out tests/golden (docs/golden.md)"
+    return json.loads(path.read_text())
+
+
 @pytest.fixture(scope="module")
 def header() -> dict:
-    path = GOLDEN / "header.json"
-    assert path.is_file(), f"{path} is missing: python scripts/make_golden.py --out tests/golden"
-    return json.loads(path.read_text())
+    return header_of("controllers")
+
+
+def check_versions(record_set: str) -> None:
+    """Skip (with the differences) unless this machine has the library versions of the
+    set's header; fail if make_golden.py's parameters are not the header's."""
+    head = header_of(record_set)
+    now = mg.versions()
+    diff = {k: (head["versions"].get(k), now.get(k)) for k in sorted(set(head["versions"]) | set(now))
+            if head["versions"].get(k) != now.get(k)}
+    if diff:
+        pytest.skip(f"golden episodes ({mg.header_name(record_set)}) are bit-identical only on the library "
+                    f"versions they were made with; "
+                    + ", ".join(f"{k}: golden {a} != here {b}" for k, (a, b) in diff.items())
+                    + " (regenerate: docs/golden.md)")
+    params = head["parameters"]
+    here = {"suite_seed": mg.SUITE_SEED, "suite_episodes": mg.SUITE_EPISODES,
+            "scenarios_per_suite": mg.SCENARIOS_PER_SUITE, "env_seed": mg.ENV_SEED, "env_steps": mg.ENV_STEPS,
+            "env_action_scale": mg.ENV_ACTION_SCALE}
+    assert params == here, f"the golden was made with parameters {params}; make_golden.py now has {here}"
 
 
 @pytest.fixture(scope="module")
 def same_versions(header) -> None:
     """Skip (with the differences) unless this machine has the header's library versions."""
-    now = mg.versions()
-    diff = {k: (header["versions"].get(k), now.get(k)) for k in sorted(set(header["versions"]) | set(now))
-            if header["versions"].get(k) != now.get(k)}
-    if diff:
-        pytest.skip("golden episodes are bit-identical only on the library versions they were made with; "
-                    + ", ".join(f"{k}: golden {a} != here {b}" for k, (a, b) in diff.items())
-                    + " (regenerate: docs/golden.md)")
-    params = header["parameters"]
-    here = {"suite_seed": mg.SUITE_SEED, "suite_episodes": mg.SUITE_EPISODES,
-            "scenarios_per_suite": mg.SCENARIOS_PER_SUITE, "env_seed": mg.ENV_SEED, "env_steps": mg.ENV_STEPS,
-            "env_action_scale": mg.ENV_ACTION_SCALE}
-    assert params == here, f"the golden was made with parameters {params}; make_golden.py now has {here}"
+    check_versions("controllers")
 
 
 # ---------------------------------------------------------------------- comparison
@@ -168,12 +186,16 @@ def _fail(failures: list[str], what: str, n: int) -> None:
 
 
 # ---------------------------------------------------------------------- tests
-def test_golden_files(header):
-    """The golden is complete, was made from a clean commit, and has no record twice."""
-    assert header.get("format") == mg.FORMAT
-    assert header.get("commit") and header.get("dirty") is False, f"golden made from {header.get('commit')}, " \
-        f"dirty={header.get('dirty')}: make it from a clean checkout"
+def test_golden_files():
+    """The golden is complete, each set was made from a clean commit, and no record is
+    there twice (a controller episode in both controller sets neither)."""
+    for name in SETS:
+        head = header_of(name)
+        assert head.get("format") == mg.FORMAT
+        assert head.get("commit") and head.get("dirty") is False, f"{mg.header_name(name)}: golden made from " \
+            f"{head.get('commit')}, dirty={head.get('dirty')}: make it from a clean checkout"
     keys = {"controllers": lambda r: (r["controller"], r["suite"], r["index"]),
+            "controllers_added": lambda r: (r["controller"], r["suite"], r["index"]),
             "envs": lambda r: (r["id"], r["action_mode"]),
             "agents": lambda r: (r["controller"], r["suite"], r["index"])}
     for name in SETS:
@@ -181,17 +203,32 @@ def test_golden_files(header):
         assert records, f"tests/golden/{name}.jsonl is missing or empty"
         seen = [keys[name](r) for r in records]
         assert len(seen) == len(set(seen)), f"{name}.jsonl has duplicate records"
+    both = {r["controller"] for r in golden("controllers")} & {r["controller"] for r in golden("controllers_added")}
+    assert not both, f"controllers in both controllers.jsonl and controllers_added.jsonl: {sorted(both)}"
+    assert sorted({r["controller"] for r in golden("controllers_added")}) == sorted(
+        header_of("controllers_added").get("controllers", ())), "controllers_added.jsonl: not its header's controllers"
 
 
-@pytest.mark.parametrize("controller", _groups("controllers", lambda r: r["controller"]))
-def test_controller_episodes(controller, same_versions):
-    """Every golden episode of one named controller, on every suite, is bit-identical."""
+def _controller_set(controller: str) -> str:
+    """The record set that holds ``controller``'s episodes."""
+    return next((s for s in CONTROLLER_SETS if any(r["controller"] == controller for r in golden(s))),
+                CONTROLLER_SETS[0])
+
+
+@pytest.mark.parametrize("controller", sorted({c for s in CONTROLLER_SETS
+                                               for c in _groups(s, lambda r: r["controller"])}))
+def test_controller_episodes(controller):
+    """Every golden episode of one named controller, on every suite, is bit-identical
+    (``controllers.jsonl`` or, for one named after it, ``controllers_added.jsonl``)."""
     from balance_env.controllers import CONTROLLERS
 
-    assert controller in CONTROLLERS, (f"controller {controller!r} is in tests/golden/controllers.jsonl but no "
+    record_set = _controller_set(controller)
+    check_versions(record_set)
+    file = f"{record_set}.jsonl"
+    assert controller in CONTROLLERS, (f"controller {controller!r} is in tests/golden/{file} but no "
                                        f"longer in CONTROLLERS (removed or renamed: regenerate, docs/golden.md)")
-    records = [r for r in golden("controllers") if r["controller"] == controller]
-    failures = [f for rec in records for f in _check_episode("controllers.jsonl", rec)]
+    records = [r for r in golden(record_set) if r["controller"] == controller]
+    failures = [f for rec in records for f in _check_episode(file, rec)]
     _fail(failures, f"episodes of {controller}", len(records))
 
 
@@ -237,8 +274,9 @@ def test_not_in_golden_is_listed():
     from balance_env.controllers import CONTROLLERS
     from balance_env.env import ACTION_MODES
 
+    covered = {r["controller"] for s in CONTROLLER_SETS for r in golden(s)}
     new = {
-        "controllers": sorted(set(CONTROLLERS) - {r["controller"] for r in golden("controllers")}),
+        "controllers": sorted(set(CONTROLLERS) - covered),
         "suites": sorted(set(SUITES) - {r["suite"] for r in golden("controllers")}),
         "ids": sorted(set(mg.registered_ids()) - {r["id"] for r in golden("envs")}),
         "action modes": sorted(set(ACTION_MODES) - {r["action_mode"] for r in golden("envs")}),
