@@ -26,7 +26,7 @@ import numba
 __all__ = ["njit", "KERNEL_MODULES", "BoundViews"]
 
 #: The modules of this package that define compiled functions.
-KERNEL_MODULES = ("balancer", "kinematics", "phase1", "phase2", "sensors", "sim", "support", "wls", "_jit")
+KERNEL_MODULES = ("estimates", "kinematics", "phase1", "phase2", "sensors", "sim", "support", "wls", "_jit")
 
 _HERE = Path(__file__).resolve().parent
 _STAMP = "numba-sources.sha1"

@@ -10,6 +10,12 @@ it satisfies :class:`balance_env.controllers.Controller` (its per-step keywords 
 joint-offset action), so
 :class:`balance_env.rollout.Rollout` runs it like any other controller.
 
+The COG phase 1 sees is the measured one through the balancer's **COG stages**, and the
+targets go out through its **output stages** (:mod:`balance_env.estimates`): the
+variant fields of :class:`BalancerConfig` are the recipe :func:`build_stages` makes
+them from, in a fixed order (ZMP observer, sole frame, relative height, tracking filter;
+then servo damping on the targets: that module's docstring says why).
+
 Support foot rule (:attr:`balance_env.pattern.PatternSample.support_foot`): in single
 support, the supporting sole; in double support, the sole nearer the pattern's ZMP
 (ties: the right).  Phase 1's state is kept in world
@@ -19,34 +25,44 @@ coordinates, so it is continuous across a switch of the support foot.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import njit
 from .constants import G, tick_or
 from .errors import BalanceEnvValueError
+from .estimates import (  # noqa: F401  (the kernels are importable from here too: scripts and tests use them)
+    CogStage,
+    OutputStage,
+    RelativeHeight,
+    ServoDamping,
+    SoleFrame,
+    TrackingFilter,
+    ZMPObserver,
+    _damp_targets,
+    _gate,
+    _in_pattern_sole_frame,
+    needs_copy,
+)
 from .options import real
 from .pattern import PatternSample, standing_pattern
 from .phase1 import PendulumGains, ReferentialCOG
 from .phase2 import WholeBodySolver
 from .robot import RobotSpec
-from .sensing import ZMPOffsetObserver
 from .sensors import Measurement
 from .support import ConvexPolygon, support_polygon
 
-__all__ = ["BalancerConfig", "BalancerRecord", "Balancer"]
-
-
-#: How far inside the support polygon (m) the measured ZMP must be for the ZMP observer
-#: to learn from a tick (at the edge the sole tips and the cart-table relation fails).
-_OBSERVER_MARGIN = 0.005
+__all__ = ["BalancerConfig", "BalancerRecord", "Balancer", "build_stages"]
 
 
 @dataclasses.dataclass(frozen=True)
 class BalancerConfig:
-    """How a balancer is built.
+    """How a balancer is built (hashable: the named controllers are defined by it).
+
+    The variant fields (``com_frame``, ``vertical``, ``zmp_correction``,
+    ``zmp_correction_limit``, ``tracking_filter``, ``tracking_tolerance``,
+    ``servo_damping``) are the recipe of the balancer's stages (:func:`build_stages`).
 
     Attributes:
         joints: a joint group (``whole_body``, ``legs``, ``ankles``, ``arms``) or a
@@ -176,8 +192,39 @@ class BalancerRecord(NamedTuple):
     guarded: bool
 
 
+def build_stages(config: BalancerConfig, spec: RobotSpec, *, kinematics: Callable[[PatternSample], np.ndarray],
+                 dt: float | None = None) -> tuple[tuple[CogStage, ...], tuple[OutputStage, ...]]:
+    """The COG stages and the output stages of a balancer with ``config`` for ``spec``, in
+    their fixed order (:mod:`balance_env.estimates`): :class:`ZMPObserver`
+    (``zmp_correction > 0``), :class:`SoleFrame` (``com_frame="support_sole"``),
+    :class:`RelativeHeight` (``vertical="relative"``), :class:`TrackingFilter`
+    (``tracking_filter > 0``); then :class:`ServoDamping` (``servo_damping > 0``).
+    ``kinematics(now)``: the kinematic COG of the balancer's ʳᵉᶠθ_i (the tracking
+    filter's).  The config is taken as valid (:class:`Balancer` checks it)."""
+    dt = float(tick_or(dt))
+    stages: list[CogStage] = []
+    if config.zmp_correction > 0:
+        stages.append(ZMPObserver(config.zmp_correction, float(config.zmp_correction_limit),
+                                  min_force=0.5 * spec.total_mass * G, dt=dt))
+    if config.com_frame == "support_sole":
+        stages.append(SoleFrame())
+    if config.vertical == "relative":
+        stages.append(RelativeHeight())
+    if config.tracking_filter > 0:
+        stages.append(TrackingFilter(config.tracking_filter, float(config.tracking_tolerance), kinematics=kinematics,
+                                     dt=dt))
+    outputs: list[OutputStage] = []
+    if config.servo_damping > 0.0:
+        outputs.append(ServoDamping(config.servo_damping, spec.lower, spec.upper, dt=dt))
+    return tuple(stages), tuple(outputs)
+
+
 class Balancer:
     """The COG-Jacobian balancer for one robot.
+
+    **Stages.**  :attr:`stages` are the COG stages phase 1's COG comes through,
+    :attr:`output_stages` those the joint targets go out through (both built by
+    :func:`build_stages` from the config; :meth:`stage` finds one by its class).
 
     **Contact guard** (``BalancerConfig.contact_guard``, the engineered variant).  The
     COG Jacobian assumes the support sole is fixed to the ground.  When a push tips the
@@ -192,7 +239,9 @@ class Balancer:
     walking, it keeps walking open loop), and phase 1 carries the pattern's COG motion.
     When the ZMP is back inside by ``guard_release`` of the sole's smaller half-extent
     the guard releases and the ordinary law resumes.  The residual action is ignored
-    while guarded.
+    while guarded.  The guard looks at the COG of the stages before it (those not
+    ``after_guard``); on a guarded tick every stage is told (``hold``) and the later
+    stages are not stepped.
     """
 
     def __init__(self, spec: RobotSpec, config: BalancerConfig | None = None, *, model=None, dt: float | None = None):
@@ -203,8 +252,6 @@ class Balancer:
         if config.velocity_source not in ("reference", "measured"):
             raise BalanceEnvValueError(f"velocity_source must be 'reference' or 'measured', "
                                        f"got {config.velocity_source!r}")
-        self._sole_frame = config.com_frame == "support_sole"
-        self._need_polygon = config.clamp_zmp or config.contact_guard
         if isinstance(config.joints, str):
             joints = spec.joint_group(config.joints)
         else:
@@ -220,23 +267,12 @@ class Balancer:
         if config.tracking_tolerance > 0 and not config.tracking_filter > 0:
             raise BalanceEnvValueError(f"tracking_tolerance={config.tracking_tolerance} needs the tracking filter "
                                        f"(tracking_filter > 0), got tracking_filter={config.tracking_filter}")
-        self._tracking = config.tracking_filter > 0
-        self._tolerance = float(config.tracking_tolerance)
-        self._kin = None  # the kinematic COG of ʳᵉᶠθ_i (tracking filter), None: to compute
-        self._dev = None  # the filtered deviation of the sensed COG from it
         self.nominal_gains = config.gains or self._default_gains()
-        self._relative_z = config.vertical == "relative"
-        self._z_bias = 0.0
-        self._zmp_obs = ZMPOffsetObserver(config.zmp_correction) if config.zmp_correction > 0 else None
         real(config.zmp_correction_limit, "zmp_correction_limit", lo=0.0, unit="m")
-        if config.zmp_correction_limit > 0 and self._zmp_obs is None:
+        if config.zmp_correction_limit > 0 and not config.zmp_correction > 0:
             raise BalanceEnvValueError(f"zmp_correction_limit={config.zmp_correction_limit} needs the ZMP observer "
                                        f"(zmp_correction > 0), got zmp_correction={config.zmp_correction}")
-        self._obs_limit = float(config.zmp_correction_limit)
-        self._damping = real(config.servo_damping, "servo_damping", lo=0.0, unit="s")
-        self._last_com_vel = None
-        self._need_polygon = self._need_polygon or self._zmp_obs is not None
-        self._min_force = 0.5 * spec.total_mass * G
+        real(config.servo_damping, "servo_damping", lo=0.0, unit="s")
         self._dt = float(tick_or(dt))
         self.phase1 = ReferentialCOG(spec.total_mass, self.nominal_gains, self._dt,
                                      clamp=config.clamp_zmp, velocity_source=config.velocity_source)
@@ -247,6 +283,18 @@ class Balancer:
         self.guarded = False
         self._polygon_key = None
         self._polygon = None
+        self.stages, self.output_stages = build_stages(config, spec, kinematics=self._kinematic_com, dt=self._dt)
+        # the per-tick plan (bound methods, made once): the steps of the stages before the guard and
+        # of those after it, the hooks that do something, the output stages' steps
+        self._sensing = tuple(st.step for st in self.stages if not st.after_guard)
+        self._filters = tuple(st.step for st in self.stages if st.after_guard)
+        self._copy_com = needs_copy(self.stages)
+        self._hold = tuple(st.hold for st in self.stages if type(st).hold is not CogStage.hold)
+        self._solved = tuple(st.solved for st in self.stages if type(st).solved is not CogStage.solved)
+        self._outputs = tuple(st.targets for st in self.output_stages)
+        self._guard = bool(config.contact_guard)
+        self._height = self.stage(RelativeHeight)
+        self._need_polygon = config.clamp_zmp or config.contact_guard or self.stage(ZMPObserver) is not None
 
     def _default_gains(self) -> PendulumGains:
         cfg = self.config
@@ -262,6 +310,20 @@ class Balancer:
         p = standing_pattern(self.spec)
         return float(p.com[0, 2] - p.zmp[0, 2])
 
+    def stage(self, kind: type) -> CogStage | OutputStage | None:
+        """The balancer's stage of class ``kind`` (None: it has none)."""
+        return next((st for st in (*self.stages, *self.output_stages) if isinstance(st, kind)), None)
+
+    @property
+    def _kin(self) -> np.ndarray | None:
+        """The tracking filter's carried kinematic COG of ʳᵉᶠθ (None: none, or to compute)."""
+        tracking = self.stage(TrackingFilter)
+        return None if tracking is None else tracking.kin
+
+    def _kinematic_com(self, now: PatternSample) -> np.ndarray:
+        """The kinematic COG of ʳᵉᶠθ_i (support sole at its pattern pose at ``now``; a copy)."""
+        return self.phase2.constraint_system(self.theta_ref, np.zeros(3), now.support_foot, now.feet)[2].copy()
+
     # ------------------------------------------------------------------ knobs
     def set_gains(self, gains: PendulumGains) -> None:
         self.phase1.set_gains(gains)
@@ -275,48 +337,16 @@ class Balancer:
 
     # ------------------------------------------------------------------ loop
     def reset(self, meas: Measurement, sample: PatternSample) -> None:
-        """Start at rest from the measured state: ʳᵉᶠθ = measured angles."""
+        """Start at rest from the measured state: ʳᵉᶠθ = measured angles; every stage
+        reset in order (the relative height finds its bias from the COG the earlier
+        stages pass on); phase 1 starts from the measured COG (world), less that bias."""
         self.theta_ref = np.clip(np.asarray(meas.theta, dtype=float), self.phase2.lo, self.phase2.hi)
         self.guarded = False
-        if self._zmp_obs is not None:
-            self._zmp_obs.reset()
-        self._last_com_vel = None
-        self._kin = self._dev = None
-        if not self._relative_z:
-            self.phase1.reset(meas.com, sample.com)
-            return
-        self._z_bias = 0.0
-        self._z_bias = float(self._sensed_com(meas, sample, update=False)[2] - sample.com[2])
-        com = np.array(meas.com, dtype=float)
-        com[2] -= self._z_bias
-        self.phase1.reset(com, sample.com)
-
-    def _sensed_com(self, meas: Measurement, now: PatternSample, update: bool = True) -> np.ndarray:
-        """The COG phase 1 sees, in its frame, with the variants' corrections (new array;
-        ``update``: feed this tick's ZMP to the observer)."""
-        com = np.array(meas.com, dtype=float)
-        if self._zmp_obs is not None:
-            vel = np.asarray(meas.com_vel, dtype=float)
-            if update and self._last_com_vel is not None:
-                loaded = float(meas.sole_force[0] + meas.sole_force[1]) >= self._min_force
-                if loaded and np.isfinite(meas.zmp[0]) and self.polygon(now).margin(meas.zmp) > _OBSERVER_MARGIN:
-                    # cart-table: x_Z = x_G - (z_G - z_Z) ẍ_G / g, with ẍ_G from the sensed COG velocity
-                    acc = (vel[:2] - self._last_com_vel[:2]) / self._dt
-                    h = float(com[2] - meas.zmp[2])
-                    expected = com[:2] + self._zmp_obs.offset - (h / G) * acc
-                    self._zmp_obs.correct(np.asarray(meas.zmp[:2]) - expected, self._dt)
-                    if self._obs_limit > 0.0:
-                        norm = float(np.hypot(self._zmp_obs.offset[0], self._zmp_obs.offset[1]))
-                        if norm > self._obs_limit:
-                            self._zmp_obs.offset = self._zmp_obs.offset * (self._obs_limit / norm)
-            if update:
-                self._last_com_vel = vel.copy()
-            com[:2] += self._zmp_obs.offset
-        if self._sole_frame:
-            k = 0 if now.support_foot == "right" else 1
-            com = _in_pattern_sole_frame(com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
-        com[2] -= self._z_bias
-        return com
+        com = np.array(meas.com, dtype=float) if self._copy_com else meas.com
+        for stage in self.stages:
+            com = stage.reset(com, meas, sample)
+        start = meas.com if self._height is None else self._height.unbiased(meas.com)
+        self.phase1.reset(start, sample.com)
 
     def polygon(self, sample: PatternSample) -> ConvexPolygon:
         """The pattern's support polygon at ``sample`` (cached while it is unchanged)."""
@@ -347,60 +377,42 @@ class Balancer:
         ``ᶜᵐᵈθ_{i+1}`` that phase 2 stays nearest to: the solve still meets the feet and
         the COG-displacement constraints, so the offset moves the body only within their
         null space (the posture-offset action); zero gives the same solve bit for bit."""
-        cfg = self.config
         polygon = self.polygon(now) if self._need_polygon else None
-        com_cmd = now.com
-        com = meas.com
-        if self._relative_z or self._zmp_obs is not None:
-            com = self._sensed_com(meas, now)
-        elif self._sole_frame:
-            k = 0 if now.support_foot == "right" else 1
-            com = _in_pattern_sole_frame(com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
+        com = np.array(meas.com, dtype=float) if self._copy_com else meas.com
+        for step in self._sensing:
+            com = step(com, meas, now, polygon)
         prev = self.theta_ref
-        if cfg.contact_guard:
+        if self._guard:
             self._update_guard(meas, polygon)
             if self.guarded:
-                self._kin = None
+                for hold in self._hold:
+                    hold()
                 theta, rec = self._guarded_step(com, now, nxt)
-                if self._damping > 0.0:
-                    theta = self._damped(theta, prev, meas)
-                return self._offset(theta, theta_offset), rec
-        if self._tracking:
-            com = self._tracked_com(com, now)
-        p1 = self.phase1.step(com, com_cmd, now.zmp, now.fz, polygon)
+                return self._offset(self._targets(theta, prev, meas), theta_offset), rec
+        for step in self._filters:
+            com = step(com, meas, now, polygon)
+        p1 = self.phase1.step(com, now.com, now.zmp, now.fz, polygon)
         dx = p1.dx
         if dx_residual is not None:
             dx = dx + dx_residual
         support = nxt.support_foot
         theta_cmd = nxt.theta if posture_offset is None else nxt.theta + posture_offset
         p2 = self.phase2.solve(self.theta_ref, theta_cmd, dx, support, nxt.feet)
-        self.theta_ref = p2.theta_ref
-        if self._tracking:  # the COG of ʳᵉᶠθ_{i+1}: that of θ_i plus what phase 2 realised
-            self._kin = p2.com_kin + dx
+        self.theta_ref = theta = p2.theta_ref
+        for solved in self._solved:
+            solved(p2.com_kin, dx)
         rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
-        if self._damping > 0.0:
-            return self._offset(self._damped(self.theta_ref, prev, meas), theta_offset), rec
-        return self._offset(self.theta_ref, theta_offset), rec
+        for targets in self._outputs:
+            theta = targets(theta, prev, meas)
+        if theta_offset is None:
+            return theta, rec
+        return self._offset(theta, theta_offset), rec
 
-    def _damped(self, theta: np.ndarray, prev: np.ndarray, meas: Measurement) -> np.ndarray:
-        """The targets with the servo damping (``BalancerConfig.servo_damping``; new array)."""
-        return _damp_targets(theta, prev, np.asarray(meas.dtheta, dtype=float), self._damping / self._dt,
-                             self._damping, self.spec.lower, self.spec.upper)
-
-    def _tracked_com(self, com: np.ndarray, now: PatternSample) -> np.ndarray:
-        """The tracking filter (``BalancerConfig.tracking_filter``): the kinematic COG of
-        ʳᵉᶠθ_i plus the low-passed deviation of the sensed COG ``com`` from it."""
-        if self._kin is None:  # after reset or the guard: the kinematics of ʳᵉᶠθ_i, once
-            self._kin = self.phase2.constraint_system(self.theta_ref, np.zeros(3), now.support_foot,
-                                                      now.feet)[2].copy()
-        dev = np.asarray(com, dtype=float) - self._kin
-        if self._dev is None:
-            self._dev = dev
-        else:
-            self._dev = self._dev + (self._dt / self.config.tracking_filter) * (dev - self._dev)
-        if self._tolerance > 0.0:
-            return self._kin + _gate(self._dev, self._tolerance)
-        return self._kin + self._dev
+    def _targets(self, theta: np.ndarray, prev: np.ndarray, meas: Measurement) -> np.ndarray:
+        """``theta`` through the output stages (``prev``: ʳᵉᶠθ_i)."""
+        for targets in self._outputs:
+            theta = targets(theta, prev, meas)
+        return theta
 
     def _offset(self, theta: np.ndarray, theta_offset: np.ndarray | None) -> np.ndarray:
         if theta_offset is None:
@@ -412,7 +424,6 @@ class Balancer:
         replay the pattern's own increment on top of it; phase 1 carries the pattern's
         COG motion so that it resumes smoothly when the guard releases."""
         dx = np.asarray(nxt.com) - np.asarray(now.com)
-        self._last_com_vel = None
         self.phase1.reset(com, now.com, dx=dx)
         lo, hi = self.phase2.lo, self.phase2.hi
         self.theta_ref = np.minimum(np.maximum(self.theta_ref + (nxt.theta - now.theta), lo), hi)
@@ -430,42 +441,3 @@ class Balancer:
                 self.guarded = False
         elif margin < self.config.guard_margin:
             self.guarded = True
-
-
-@njit
-def _damp_targets(theta, prev, dtheta, c_over_dt, c, lo, hi):
-    """``clip(θ − c (θ̇ − (θ − θ_prev)/Δt), lo, hi)`` per joint (new array)."""
-    out = np.empty(theta.shape[0])
-    for i in range(theta.shape[0]):
-        v = theta[i] - c * dtheta[i] + c_over_dt * (theta[i] - prev[i])
-        out[i] = min(max(v, lo[i]), hi[i])
-    return out
-
-
-@njit
-def _gate(d, tol):
-    """The tolerance gate ``clip(|d|/δ − 1, 0, 1) d`` per component (new array)."""
-    out = np.empty(d.shape[0])
-    for i in range(d.shape[0]):
-        w = abs(d[i]) / tol - 1.0
-        if w <= 0.0:
-            out[i] = 0.0
-        elif w >= 1.0:
-            out[i] = d[i]
-        else:
-            out[i] = w * d[i]
-    return out
-
-
-@njit
-def _in_pattern_sole_frame(com, sole_pos, sole_rot, target_pos, target_rot):
-    """The COG moved with the support sole from its measured pose to its pattern pose:
-    ``target_pos + target_rot sole_rotᵀ (com − sole_pos)``."""
-    local = np.empty(3)
-    for j in range(3):
-        local[j] = (sole_rot[0, j] * (com[0] - sole_pos[0]) + sole_rot[1, j] * (com[1] - sole_pos[1])
-                    + sole_rot[2, j] * (com[2] - sole_pos[2]))
-    out = np.empty(3)
-    for i in range(3):
-        out[i] = target_pos[i] + target_rot[i, 0] * local[0] + target_rot[i, 1] * local[1] + target_rot[i, 2] * local[2]
-    return out

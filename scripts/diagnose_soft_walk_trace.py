@@ -58,7 +58,7 @@ def trace(spec, scenario, name, duration=None, **overrides):
         out["dx"].append(rec.dx.copy() if rec is not None else np.zeros(3))
         out["com_kin"].append(rec.com_ref.copy() if rec is not None else now.com.copy())
         out["com_true"].append(meas.com.copy())
-        if hasattr(ctrl, "_sensed_com"):  # a balancer: phase 1's support-sole frame
+        if hasattr(ctrl, "stages"):  # a balancer: phase 1's support-sole frame
             c = _in_pattern_sole_frame(meas.com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
         else:
             c = meas.com.copy()

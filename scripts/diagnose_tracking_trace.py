@@ -20,6 +20,7 @@ import numpy as np
 from balance_env.benchmark.runner import CHECK_PERIOD, _world_sim
 from balance_env.benchmark.suites import REPORTING_DRAWS, make_suite
 from balance_env.controllers import make_controller
+from balance_env.estimates import TrackingFilter, ZMPObserver
 from balance_env.patterns import named_pattern
 from balance_env.robot import hoap1
 from balance_env.rollout import Rollout
@@ -39,17 +40,19 @@ def main() -> None:
     pat = named_pattern(spec, sc.pattern)
     sim, sense = _world_sim(sc, spec)
     ctrl = make_controller(a.controller, spec)
-    if not getattr(ctrl, "_tracking", False):
+    tracking = ctrl.stage(TrackingFilter) if hasattr(ctrl, "stage") else None
+    if tracking is None:
         raise SystemExit(f"{a.controller} has no tracking filter")
+    observer = ctrl.stage(ZMPObserver)
     ro = Rollout(sim, ctrl, pat, sense=sense, check_period=CHECK_PERIOD)
     ro.reset()
     rows = []
 
     def on_tick(r, meas, theta):
         now = pat.sample(r.sim.tick)
-        dev = ctrl._dev if ctrl._dev is not None else np.zeros(3)
-        kin = ctrl._kin if ctrl._kin is not None else now.com
-        obs = ctrl._zmp_obs.offset if ctrl._zmp_obs is not None else np.zeros(2)
+        dev = tracking.deviation if tracking.deviation is not None else np.zeros(3)
+        kin = tracking.kin if tracking.kin is not None else now.com
+        obs = observer.offset if observer is not None else np.zeros(2)
         rows.append([r.sim.tick, 0 if now.support_foot == "right" else 1, *dev[:2], *(kin[:2] - now.com[:2]), *obs,
                      *(theta - pat.sample(r.sim.tick + 1).theta)])
 
