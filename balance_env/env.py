@@ -23,7 +23,9 @@ The environment is assembled from rooms of its own:
   :class:`balance_env.world.WorldSample`, built by :func:`balance_env.world.build_model`;
   model error, servos, floor, contact, sensing): :mod:`balance_env.world`;
 * the closed loop itself (pushes → measure → controller → physics):
-  :class:`balance_env.rollout.Rollout`.
+  :class:`balance_env.rollout.Rollout`, assembled at every reset by
+  :func:`balance_env.episode.assemble`, as the benchmark runner and the paper's runs
+  assemble theirs.
 
 **Fall rule** (termination, ``info["fallen"]``): after the last tick of each control
 step, the trunk below 60 % of its standing height, tilted more than 45°, or any body but
@@ -66,6 +68,7 @@ from .actions import (
 from .balancer import Balancer
 from .constants import TICK
 from .controllers import CONTROLLERS, Controller, OffsetFilter, controller_names, make_controller
+from .episode import Episode, assemble
 from .errors import BalanceEnvError, BalanceEnvRuntimeError, BalanceEnvTypeError, BalanceEnvValueError, did_you_mean
 from .observations import OBS_CLIP, OBSERVATION_EXTRAS, OBSERVATION_SCALES, ObservationLayout
 from .options import finite_vector, positive_int, real
@@ -77,10 +80,9 @@ from .render import EnvRenderer
 from .rewards import REWARD_TERMS, Reward
 from .robot import RobotSpec, get_robot, robot_name
 from .rollout import Rollout
-from .sensing import SENSING_MODES, SensingConfig, Sensor, make_sensor
-from .sensors import Measurement
+from .sensing import SENSING_MODES, SensingConfig, Sensor
 from .sim import Simulation
-from .world import CONTACT_MODES, WorldConfig, WorldSample, build_model, noisy_measurement
+from .world import CONTACT_MODES, WorldConfig, WorldSample
 
 __all__ = ["ENV_VERSION", "BalanceEnv", "WorldConfig", "ACTION_MODES", "REWARD_TERMS", "OBSERVATION_SCALES",
            "fit_time_limit"]
@@ -308,6 +310,7 @@ class BalanceEnv(gym.Env):
                                        f"{self.controller_name!r} builds a {type(self.controller).__name__}")
         self.sim: Simulation | None = None
         self.rollout: Rollout | None = None
+        self.episode: Episode | None = None
         self._rng_noise = np.random.default_rng(0)
         self.sensor: Sensor | None = None
         self.world_sample: WorldSample | None = None
@@ -399,15 +402,21 @@ class BalanceEnv(gym.Env):
         numbers multiplying the masses) and ``trunk_com_offset`` (3 finite numbers, m),
         which replace those two draws of the env's world; and ``pushes`` (a list of
         dicts with ``start`` (s, >= 0), ``impulse`` (3 numbers, N·s) and optionally
-        ``duration``); given ``pushes`` replace the random ones for this episode.
+        ``duration``); given ``pushes`` replace the random ones for this episode.  The
+        env's ``world`` noise (``com_noise``, ``zmp_noise``, ``joint_noise``) is the
+        sample's ``reading_noise``; a given ``world`` without one gets the env's.
         ``info["world"]`` (at reset) is the episode's world sample as a dict;
-        ``env.world_sample`` holds it."""
+        ``env.world_sample`` holds it, ``env.episode`` the assembled episode
+        (:func:`balance_env.episode.assemble`)."""
         super().reset(seed=seed)
         options = self._check_options(options)
         rng = self.np_random
         spec = self.spec_robot
         if "world" in options:
             sample = options["world"]
+            cfg = self._world_cfg
+            if sample.reading_noise is None and cfg.noisy:  # the env's world noise reads every world it runs
+                sample = dataclasses.replace(sample, reading_noise=(cfg.com_noise, cfg.zmp_noise, cfg.joint_noise))
         else:
             if isinstance(self.world, WorldMixture):
                 self._world_cfg = self.world.choose(rng)
@@ -415,20 +424,18 @@ class BalanceEnv(gym.Env):
                                           trunk_com_offset=options.get("trunk_com_offset"))
         self.world_sample = sample
         self._rng_noise = np.random.default_rng(rng.integers(2**63))
-        self.sensor = None
-        if sample.sensing is not None:
-            self.sensor = make_sensor(spec, sample.sensing, np.random.default_rng(self._rng_noise.integers(2**63)))
-        self.sim = sim = Simulation(spec, build_model(spec, sample), world=sample)
+        sensor_rng = None if sample.sensing is None else np.random.default_rng(self._rng_noise.integers(2**63))
         gen = PushGenerator(spec, self.pattern, self.push_config, rng) if self.push_config else None
         if "pushes" in options:
             gen = None
-        self.controller = make_controller(self.controller_name, spec)
+        controller = make_controller(self.controller_name, spec)
         if self.action_filter > 0 and self.action.offset_filter:
-            self.controller = OffsetFilter(self.controller, self.action_filter)
-        self.rollout = Rollout(sim, self.controller, self.pattern, sense=self._measure, pushes=gen,
-                               check_period=self.n_sub)
-        for push, rec in options.get("pushes", ()):
-            self.rollout.schedule(push, rec)
+            controller = OffsetFilter(controller, self.action_filter)
+        self.episode = assemble(spec, self.pattern, controller, sample, sensor_rng=sensor_rng,
+                                reading_rng=self._rng_noise, pushes=gen, scripted=options.get("pushes", ()),
+                                check_period=self.n_sub)
+        self.sim, self.sensor, self.controller, self.rollout = (self.episode.sim, self.episode.sensor,
+                                                                self.episode.controller, self.episode.rollout)
         meas = self.rollout.reset()
         self._steps = 0
         self._fallen = False
@@ -536,10 +543,6 @@ class BalanceEnv(gym.Env):
         return self.rollout.push_log if self.rollout is not None else []
 
     # ------------------------------------------------------------------ measurement
-    def _measure(self, sim: Simulation) -> Measurement:
-        meas = sim.measure() if self.sensor is None else self.sensor(sim)
-        return noisy_measurement(meas, self._world_cfg, self._rng_noise)
-
     def _observation(self, meas) -> np.ndarray:
         return self.layout.observe(self.sim, self.pattern, meas, self.rollout.last_record, self._last_action)
 

@@ -3,7 +3,8 @@
 Standing (Figs. 5, 6) and walking (Figs. 7, 8) under random impulses, each run with the
 pure method (``cog_jacobian``) and with open loop on the *same* pushes, through the one
 closed loop (:class:`balance_env.rollout.Rollout`, fall check every 10 ms after the
-period's last tick, as in the benchmark).  Writes under ``results/paper/`` (or
+period's last tick), assembled as the benchmark's and the env's episodes are
+(:func:`balance_env.episode.assemble`, the nominal world).  Writes under ``results/paper/`` (or
 ``--out``):
 
 * ``fig6_stand_cog.png`` / ``fig8_walk_cog.png``: COG along x, y, z, commanded against
@@ -34,7 +35,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .controllers import make_controller  # noqa: E402
+from .episode import assemble  # noqa: E402
 from .errors import BalanceEnvError  # noqa: E402
 from .fileio import atomic_write  # noqa: E402
 from .pattern import Pattern  # noqa: E402
@@ -65,10 +66,8 @@ def run(spec: RobotSpec, pattern: Pattern, controller: str, duration: float, pus
     """One run: COG trajectory (commanded and actual) every 10 ms, frames at :data:`FPS`;
     it goes on 1 s past a fall (for the video).  ``on_check(sim)`` is called at every
     fall check (every 10 ms after the period's last tick, until the fall)."""
-    sim = Simulation(spec)
-    ro = Rollout(sim, make_controller(controller, spec), pattern)
-    for push, _ in pushes:
-        ro.schedule(push)
+    episode = assemble(spec, pattern, controller, None, scripted=[push for push, _ in pushes])
+    sim, ro = episode.sim, episode.rollout
     ro.reset()
     renderer = mujoco.Renderer(sim.model, height, width) if frames else None
     cam = mujoco.MjvCamera()

@@ -24,9 +24,15 @@ is made from the simulated world; :func:`make_sensor` builds the per-episode
 (rad, 3: a small rotation of the trunk orientation, trunk frame), ``gyro_noise``
 (rad/s, 3).  In ``estimated`` mode the joint and IMU noise enter *before* the forward
 kinematics (so they move the estimated COG the way a real encoder error does) and the
-COG noise is added after it.  The first three have the order and meaning of
-``WorldConfig``'s ``com_noise`` / ``zmp_noise`` / ``joint_noise`` (which are added after
-the sensing, :func:`balance_env.world.noisy_measurement`).
+COG noise is added after it.
+
+**Reading noise** (``reading_noise=(com, zmp, joint)`` std of :func:`make_sensor`: a world
+sample's :attr:`~balance_env.world.WorldSample.reading_noise`, from ``WorldConfig``'s
+``com_noise`` / ``zmp_noise`` / ``joint_noise``): Gaussian noise added to the COG, then
+the ZMP, then the joint angles of every reading the sensor returns, after everything
+above (delay and observer included), from its own generator and drawn afresh at every
+call (a second reading of the same tick gets new noise).  This module is the one place
+sensor noise is made.
 
 **Delay.**  ``delay_ticks = k``: the controller at tick ``t`` sees the measurement taken
 at tick ``t − k`` (the measurement of tick 0 until ``k`` ticks have passed); its ``t``
@@ -66,7 +72,7 @@ from .robot_spec import RobotSpec
 from .sensors import Measurement, _copy_into, _estimate_into, _set_state, measure_index
 
 __all__ = ["SENSING_MODES", "OBSERVERS", "SensingConfig", "Sensor", "ZMPOffsetObserver", "make_sensor",
-           "estimate_measurement"]
+           "estimate_measurement", "add_reading_noise"]
 
 SENSING_MODES = ("oracle", "estimated")
 OBSERVERS = ("none", "zmp")
@@ -223,17 +229,37 @@ def _estimate(spec: RobotSpec, model: mujoco.MjModel, views: tuple, ix, meas: Me
                          sole_rot=buf[17:35].reshape(2, 3, 3))
 
 
+def add_reading_noise(meas: Measurement, std: tuple[float, float, float], rng: np.random.Generator) -> Measurement:
+    """``meas`` with Gaussian noise of std ``(com, zmp, joint)`` added to its COG, then its
+    ZMP, then its joint angles (a zero std draws nothing)."""
+    c, z, j = std
+    return meas._replace(
+        com=meas.com + rng.normal(0.0, c, 3) if c else meas.com,
+        zmp=meas.zmp + rng.normal(0.0, z, 3) if z else meas.zmp,
+        theta=meas.theta + rng.normal(0.0, j, meas.theta.shape) if j else meas.theta,
+    )
+
+
 class Sensor(BoundViews):
     """One episode's sensor: ``sensor(sim) -> Measurement`` (see :func:`make_sensor`)."""
 
     _VIEWS = ("_views", "_world_views", "_world_data")
 
-    def __init__(self, spec: RobotSpec, config: SensingConfig, rng: np.random.Generator | None = None):
+    def __init__(self, spec: RobotSpec, config: SensingConfig, rng: np.random.Generator | None = None, *,
+                 reading_noise: tuple[float, float, float] | None = None,
+                 reading_rng: np.random.Generator | None = None):
         if config.noisy and rng is None:
             raise BalanceEnvValueError("a noisy sensor needs an rng (np.random.Generator); got None")
+        if reading_noise is not None and not any(reading_noise):
+            reading_noise = None
+        if reading_noise is not None and reading_rng is None:
+            raise BalanceEnvValueError(f"reading_noise={tuple(reading_noise)} needs a reading_rng "
+                                       f"(np.random.Generator); got None")
         self.spec = spec
         self.config = config
         self.rng = rng
+        self.reading_noise = None if reading_noise is None else tuple(float(x) for x in reading_noise)
+        self.reading_rng = reading_rng
         self._estimated = config.mode == "estimated"
         self._data = mujoco.MjData(spec.nominal_model) if self._estimated else None
         self.observer = ZMPOffsetObserver(config.observer_tau) if config.observer == "zmp" else None
@@ -267,14 +293,16 @@ class Sensor(BoundViews):
 
     def __call__(self, sim) -> Measurement:
         if self.config.exact:
-            return sim.measure()
-        if sim.tick == self._tick:
-            return self._out
-        meas = self._sense(sim)
-        self._buffer.append(meas)
-        self._tick = sim.tick
-        self._out = self._buffer[0]
-        return self._out
+            meas = sim.measure()
+        elif sim.tick == self._tick:
+            meas = self._out
+        else:
+            self._buffer.append(self._sense(sim))
+            self._tick = sim.tick
+            meas = self._out = self._buffer[0]
+        if self.reading_noise is not None:
+            meas = add_reading_noise(meas, self.reading_noise, self.reading_rng)
+        return meas
 
     def _sense(self, sim) -> Measurement:
         cfg, r = self.config, self.rng
@@ -309,7 +337,11 @@ class Sensor(BoundViews):
         return meas
 
 
-def make_sensor(spec: RobotSpec, config=None, rng: np.random.Generator | None = None) -> Sensor:
+def make_sensor(spec: RobotSpec, config=None, rng: np.random.Generator | None = None, *,
+                reading_noise: tuple[float, float, float] | None = None,
+                reading_rng: np.random.Generator | None = None) -> Sensor:
     """The sensor of one episode for ``spec`` under ``config`` (anything
-    :meth:`SensingConfig.coerce` takes); ``rng`` draws the noise (needed only if noisy)."""
-    return Sensor(spec, SensingConfig.coerce(config), rng)
+    :meth:`SensingConfig.coerce` takes); ``rng`` draws its noise (needed only if noisy);
+    ``reading_noise`` (``(com, zmp, joint)`` std, module docstring) is drawn from
+    ``reading_rng``."""
+    return Sensor(spec, SensingConfig.coerce(config), rng, reading_noise=reading_noise, reading_rng=reading_rng)

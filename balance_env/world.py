@@ -34,8 +34,11 @@ Where the defaults and the options' physical values come from:
 
 :func:`world_model` draws and builds in one call (``mass_factors`` / ``trunk_com_offset``
 replace those draws, as the env's reset options of the same names do), and
-:func:`noisy_measurement` adds the world's own sensor noise (``com_noise``,
-``zmp_noise``, ``joint_noise``) to a measurement after the sensing.
+:func:`legacy_world` is the sample of those two options alone (a benchmark scenario
+without a ``world``).  The world's own sensor noise (``com_noise``, ``zmp_noise``,
+``joint_noise``) is drawn into the sample as :attr:`WorldSample.reading_noise`, which the
+episode's sensor adds to every reading (:mod:`balance_env.sensing`, the one place sensor
+noise is made).
 
 The module is longer than 400 lines on purpose: the distribution, the sample and the
 builder share one list of fields, their units and their checks, and reading them in one
@@ -58,11 +61,10 @@ from .errors import BalanceEnvTypeError, BalanceEnvValueError
 from .options import finite_vector, from_dict, real, real_range
 from .robot_spec import RobotSpec
 from .sensing import SensingConfig
-from .sensors import Measurement
 
 __all__ = ["CONTACT_MODES", "RECOMMENDED_CONTACT", "REALISTIC_WORLD",
            "HOAP_JOINT_SPEED_LIMIT", "WorldConfig", "WorldSample",
-           "build_model", "world_model", "noisy_measurement", "floor_gravity"]
+           "build_model", "world_model", "legacy_world", "floor_gravity"]
 
 HOAP_JOINT_SPEED_LIMIT = 5.0
 """HOAP's servo speed limit (rad/s): ``joint_speed_limit=5.0`` models it."""
@@ -165,7 +167,8 @@ class WorldConfig:
         sensing: the controller's sensing (a :class:`~balance_env.sensing.SensingConfig`,
             its dict or a mode name); ``None``: the simulator's exact state (oracle).
         com_noise, zmp_noise, joint_noise: the world's sensor noise (std, m / m / rad,
-            per tick), added after the sensing (:func:`noisy_measurement`).
+            per reading), added after the sensing: a drawn sample carries them as its
+            :attr:`WorldSample.reading_noise`.
     """
 
     mass_scale: float = 0.0
@@ -304,7 +307,8 @@ class WorldConfig:
             slope_deg=slope, slope_direction_deg=slope_dir,
             tilt_rate_deg_s=tilt_rate, tilt_max_deg=tilt_max,
             tilt_direction_deg=tilt_dir,
-            contact=self.contact, sensing=self.sensing)
+            contact=self.contact, sensing=self.sensing,
+            reading_noise=(self.com_noise, self.zmp_noise, self.joint_noise) if self.noisy else None)
 
     def _draws(self, masses: bool, trunk: bool) -> bool:
         if ((masses and self.mass_scale > 0) or (trunk and self.com_offset > 0) or self.link_com_offset > 0
@@ -327,6 +331,12 @@ class WorldSample:
             the floor (see :class:`WorldConfig`).
         contact: a :data:`CONTACT_MODES` preset.
         sensing: a :class:`~balance_env.sensing.SensingConfig`, or ``None`` (the exact oracle).
+        reading_noise: ``(com, zmp, joint)`` std (m, m, rad) of Gaussian noise added to
+            the COG, the ZMP and the joint angles of every reading the controller gets,
+            after the sensing, a fresh draw per reading (:class:`balance_env.sensing.Sensor`;
+            :class:`WorldConfig`'s ``com_noise``, ``zmp_noise``, ``joint_noise``), or
+            ``None`` (none; all-zero stds are ``None``).  Left out of :meth:`as_dict` when
+            ``None``, so a world without it has the dict (and the scenario hash) it always had.
     """
 
     mass_factors: tuple[float, ...] | None = None
@@ -342,9 +352,16 @@ class WorldSample:
     tilt_direction_deg: float = 0.0
     contact: str = "model"
     sensing: SensingConfig | None = None
+    reading_noise: tuple[float, float, float] | None = None
 
     def __post_init__(self):
         s = object.__setattr__
+        if self.reading_noise is not None:
+            noise = finite_vector(self.reading_noise, "world.reading_noise", 3, "COG m, ZMP m, joints rad")
+            if np.any(noise < 0):
+                raise BalanceEnvValueError(f"world.reading_noise must be 3 standard deviations >= 0 (COG m, ZMP m, "
+                                           f"joints rad), got {self.reading_noise!r}")
+            s(self, "reading_noise", tuple(float(x) for x in noise) if np.any(noise > 0) else None)
         if self.mass_factors is not None:
             f = _positive(self.mass_factors, "world.mass_factors", len(self.mass_factors))
             s(self, "mass_factors", tuple(float(x) for x in f))
@@ -373,8 +390,14 @@ class WorldSample:
 
     @property
     def nominal(self) -> bool:
-        """Does this world change nothing of the model (and sense by oracle)?"""
+        """Does this world change nothing of the model (and sense by oracle, without noise)?"""
         return self == WorldSample()
+
+    @property
+    def nominal_model(self) -> bool:
+        """Does this world leave the model as it is (:func:`build_model` returns an
+        untouched copy)?  The reading noise is no part of the model."""
+        return self.nominal or dataclasses.replace(self, reading_noise=None).nominal
 
     @property
     def tilting(self) -> bool:
@@ -389,6 +412,10 @@ class WorldSample:
             d["mass_factors"] = list(d["mass_factors"])
         if d["com_offsets"] is not None:
             d["com_offsets"] = [list(r) for r in d["com_offsets"]]
+        if d["reading_noise"] is None:
+            del d["reading_noise"]
+        else:
+            d["reading_noise"] = list(d["reading_noise"])
         return d
 
     @classmethod
@@ -482,7 +509,7 @@ def build_model(spec: RobotSpec, sample: WorldSample | dict | None = None) -> mu
     returns an untouched copy."""
     sample = WorldSample() if sample is None else WorldSample.from_dict(sample).check(spec)
     model = spec.make_model()
-    if sample.nominal:
+    if sample.nominal_model:
         return model
     if sample.mass_factors is not None:
         f = np.asarray(sample.mass_factors)
@@ -515,6 +542,17 @@ def build_model(spec: RobotSpec, sample: WorldSample | dict | None = None) -> mu
     return model
 
 
+def legacy_world(spec: RobotSpec, *, mass_factors: Sequence[float] | None = None,
+                 trunk_com_offset: Sequence[float] | None = None) -> WorldSample:
+    """The world sample of the two legacy options alone: the nominal world with the
+    bodies' masses times ``mass_factors`` (``nbody`` positive numbers) and the trunk's COM
+    shifted by ``trunk_com_offset`` (3 numbers, m; ``None``: unchanged), oracle sensing.
+    What a benchmark scenario without a ``world`` simulates; the env's reset options of
+    the same names replace those two draws of its world the same way
+    (:meth:`WorldConfig.draw`)."""
+    return WorldConfig().draw(spec, None, mass_factors=mass_factors, trunk_com_offset=trunk_com_offset)
+
+
 def world_model(spec: RobotSpec, world: WorldConfig | None = None, rng: np.random.Generator | None = None, *,
                 mass_factors: Sequence[float] | None = None,
                 trunk_com_offset: Sequence[float] | None = None) -> mujoco.MjModel:
@@ -522,16 +560,3 @@ def world_model(spec: RobotSpec, world: WorldConfig | None = None, rng: np.rando
     the draw and the build in one call."""
     world = world or WorldConfig()
     return build_model(spec, world.draw(spec, rng, mass_factors=mass_factors, trunk_com_offset=trunk_com_offset))
-
-
-def noisy_measurement(meas: Measurement, world: WorldConfig, rng: np.random.Generator) -> Measurement:
-    """``meas`` with the world's sensor noise added (COG, then ZMP, then
-    joint angles; a zero std draws nothing)."""
-    if not world.noisy:
-        return meas
-    w, r = world, rng
-    return meas._replace(
-        com=meas.com + r.normal(0.0, w.com_noise, 3) if w.com_noise else meas.com,
-        zmp=meas.zmp + r.normal(0.0, w.zmp_noise, 3) if w.zmp_noise else meas.zmp,
-        theta=meas.theta + r.normal(0.0, w.joint_noise, meas.theta.shape) if w.joint_noise else meas.theta,
-    )

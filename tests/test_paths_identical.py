@@ -1,6 +1,7 @@
-"""Issue 11 §1 acceptance: the environment (zero action), the benchmark runner (both
-of its paths) and the paper reproduction give bit-identical trajectories for the same
-controller, pattern and pushes: all of them run the one :class:`Rollout`.
+"""The environment (zero action), the benchmark runner (both of its paths) and the paper
+reproduction give bit-identical trajectories for the same controller, pattern and pushes:
+all of them assemble their episode with :func:`balance_env.episode.assemble` and run the
+one :class:`Rollout` (that each calls the assembly: tests/test_episode.py).
 
 (The environment against a hand-driven Rollout: tests/test_rollout.py.)"""
 

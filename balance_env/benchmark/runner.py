@@ -11,12 +11,14 @@ agents ``ppo:PATH`` / ``sac:PATH`` or bundled ones ``ppo:NAME``, :func:`bundled_
 from the loaders ``balance_env.agents`` registers as entry points).
 
 A scenario runs on its robot (:attr:`Scenario.robot`, by name; the default robot when
-it names none) unless a robot is given.  A scenario's ``world`` (a
-:class:`balance_env.world.WorldSample` dict) is built with
-:func:`balance_env.world.build_model` and simulated by ``Simulation(..., world=)`` (servo
-and floor departures at run time); its sensing, when not the oracle, is the sensor of
-:func:`balance_env.sensing.make_sensor` (noise from a generator fixed by the scenario's
-index) and is what the controller sees; the metrics are always the true state.
+it names none) unless a robot is given.  Its world is a
+:class:`balance_env.world.WorldSample` (:func:`scenario_world`: the scenario's ``world``
+dict, or the sample of its ``mass_factors`` / ``trunk_com_offset``), and every episode is
+assembled by :func:`balance_env.episode.assemble` (the analytic controllers) or by the env,
+which assembles its own the same way (``joint_residual`` and learned policies, given the
+sample as its reset option ``world``).  The sensing, when not the oracle, is what the
+controller sees (noise from a generator fixed by the scenario's index); the metrics are
+always the true state.
 
 Every episode is checked for a fall every 10 ms, after the control period's last
 1 ms tick (the rule of :func:`balance_env.sim.fallen`, reference height
@@ -39,24 +41,23 @@ import numpy as np
 
 from ..constants import TICK
 from ..controllers import controller_names as _controller_names
-from ..controllers import make_controller
 from ..env import BalanceEnv
+from ..episode import assemble, world_sim
 from ..errors import BalanceEnvTypeError, BalanceEnvValueError
 from ..pattern import Pattern
 from ..patterns import named_pattern
 from ..policies import Policy, is_policy_name, load_policy, policy_loader, policy_loaders
 from ..robot import RobotSpec, get_robot, robot_name
 from ..rollout import Rollout, StepStatus
-from ..sensing import SensingConfig, make_sensor
 from ..sensors import Measurement
 from ..sim import Push, Simulation, fallen
 from ..support import support_margin
-from ..world import WorldSample, build_model, world_model
+from ..world import WorldSample, legacy_world
 from .suites import Scenario
 
 __all__ = [
     "CHECK_PERIOD", "run_episode", "envelope_search", "controller_names", "check_controller", "is_agent",
-    "bundled_controllers", "agent_fingerprint",
+    "bundled_controllers", "agent_fingerprint", "scenario_world",
 ]
 
 CHECK_PERIOD = 10  # ticks between fall checks / metric samples (the env's default control period)
@@ -157,27 +158,27 @@ def _sensor_rng(sc: Scenario) -> np.random.Generator:
     return np.random.default_rng([int(sc.index), 0x5E45])
 
 
-def _world_sim(sc: Scenario, spec: RobotSpec) -> tuple[Simulation, Callable[[Simulation], Measurement] | None]:
-    """The scenario's simulation and the controller's sensor (``None``: exact state)."""
+def scenario_world(sc: Scenario, spec: RobotSpec) -> WorldSample:
+    """The world a scenario simulates: its ``world`` dict as a sample, or (a scenario
+    without one) the sample of its ``mass_factors`` / ``trunk_com_offset``
+    (:func:`balance_env.world.legacy_world`)."""
     if sc.world is None:
-        return Simulation(spec, world_model(spec, mass_factors=sc.mass_factors,
-                                            trunk_com_offset=sc.trunk_com_offset)), None
-    sample = WorldSample.from_dict(sc.world).check(spec)
-    sim = Simulation(spec, build_model(spec, sample), world=sample)
-    sensing = SensingConfig.coerce(sample.sensing)
-    if sensing.exact:
-        return sim, None
-    sensor = make_sensor(spec, sensing, _sensor_rng(sc))
-    sensor.reset()
-    return sim, sensor
+        return legacy_world(spec, mass_factors=sc.mass_factors, trunk_com_offset=sc.trunk_com_offset)
+    return WorldSample.from_dict(sc.world).check(spec)
+
+
+def _world_sim(sc: Scenario, spec: RobotSpec) -> tuple[Simulation, Callable[[Simulation], Measurement] | None]:
+    """The scenario's simulation and the controller's sensor (``None``: exact state), as
+    :func:`run_episode` assembles them."""
+    return world_sim(spec, scenario_world(sc, spec), sensor_rng=_sensor_rng(sc))
 
 
 def _run_analytic(name: str, sc: Scenario, spec: RobotSpec, pushes: list[dict], on_check: CheckHook | None) -> dict:
     pattern = named_pattern(spec, sc.pattern)
-    sim, sense = _world_sim(sc, spec)
-    ro = Rollout(sim, make_controller(name, spec), pattern, sense=sense, check_period=CHECK_PERIOD)
-    for p in pushes:
-        ro.schedule(Push(p["start"], tuple(p["impulse"]), p.get("duration", 0.05)))
+    scripted = [Push(p["start"], tuple(p["impulse"]), p.get("duration", 0.05)) for p in pushes]
+    episode = assemble(spec, pattern, name, scenario_world(sc, spec), sensor_rng=_sensor_rng(sc), scripted=scripted,
+                       check_period=CHECK_PERIOD)
+    ro, sense = episode.rollout, episode.sensor
     ro.reset()
     mon = _Monitor(spec, pattern)
 
@@ -212,13 +213,7 @@ def _run_env(name: str, policy: Policy | None, sc: Scenario, spec: RobotSpec, pu
     env_kwargs.update(pattern=sc.pattern, pushes=None, control_period=CHECK_PERIOD * TICK,
                       episode_duration=sc.duration, world=None)
     env = BalanceEnv(robot=spec, **env_kwargs)
-    options: dict[str, Any] = {"pushes": pushes}
-    if sc.world is not None:
-        options["world"] = dict(sc.world)
-    if sc.mass_factors is not None:
-        options["mass_factors"] = list(sc.mass_factors)
-    if sc.trunk_com_offset is not None:
-        options["trunk_com_offset"] = list(sc.trunk_com_offset)
+    options: dict[str, Any] = {"pushes": pushes, "world": scenario_world(sc, spec)}
     obs, _ = env.reset(seed=0, options=options)
     mon = _Monitor(spec, env.pattern)
     zero = np.zeros(env.action_space.shape, np.float32)
