@@ -379,8 +379,9 @@ class Balancer:
         null space (the posture-offset action); zero gives the same solve bit for bit."""
         polygon = self.polygon(now) if self._need_polygon else None
         com = np.array(meas.com, dtype=float) if self._copy_com else meas.com
-        for step in self._sensing:
-            com = step(com, meas, now, polygon)
+        if self._sensing:
+            for step in self._sensing:
+                com = step(com, meas, now, polygon)
         prev = self.theta_ref
         if self._guard:
             self._update_guard(meas, polygon)
@@ -388,9 +389,14 @@ class Balancer:
                 for hold in self._hold:
                     hold()
                 theta, rec = self._guarded_step(com, now, nxt)
-                return self._offset(self._targets(theta, prev, meas), theta_offset), rec
-        for step in self._filters:
-            com = step(com, meas, now, polygon)
+                if self._outputs:
+                    theta = self._targets(theta, prev, meas)
+                if theta_offset is None:
+                    return theta, rec
+                return self._offset(theta, theta_offset), rec
+        if self._filters:
+            for step in self._filters:
+                com = step(com, meas, now, polygon)
         p1 = self.phase1.step(com, now.com, now.zmp, now.fz, polygon)
         dx = p1.dx
         if dx_residual is not None:
@@ -399,11 +405,13 @@ class Balancer:
         theta_cmd = nxt.theta if posture_offset is None else nxt.theta + posture_offset
         p2 = self.phase2.solve(self.theta_ref, theta_cmd, dx, support, nxt.feet)
         self.theta_ref = theta = p2.theta_ref
-        for solved in self._solved:
-            solved(p2.com_kin, dx)
+        if self._solved:
+            for solved in self._solved:
+                solved(p2.com_kin, dx)
         rec = BalancerRecord(dx, p2.com_kin, p1.zmp_ref, p1.fz_ref, p2.residual, p2.limited, support, self.guarded)
-        for targets in self._outputs:
-            theta = targets(theta, prev, meas)
+        if self._outputs:
+            for targets in self._outputs:
+                theta = targets(theta, prev, meas)
         if theta_offset is None:
             return theta, rec
         return self._offset(theta, theta_offset), rec

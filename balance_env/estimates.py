@@ -174,8 +174,8 @@ class SoleFrame(CogStage):
         return self.step(com, meas, sample, None)
 
     def step(self, com, meas, now, polygon):
-        k = 0 if now.support_foot == "right" else 1
-        return _in_pattern_sole_frame(com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k], now.feet.rot[k])
+        return _in_sole_frame(com, meas.sole_pos, meas.sole_rot, now.feet.pos, now.feet.rot,
+                              0 if now.support_foot == "right" else 1)
 
 
 class RelativeHeight(CogStage):
@@ -303,4 +303,19 @@ def _in_pattern_sole_frame(com, sole_pos, sole_rot, target_pos, target_rot):
     out = np.empty(3)
     for i in range(3):
         out[i] = target_pos[i] + target_rot[i, 0] * local[0] + target_rot[i, 1] * local[1] + target_rot[i, 2] * local[2]
+    return out
+
+
+@njit
+def _in_sole_frame(com, sole_pos, sole_rot, target_pos, target_rot, k):
+    """:func:`_in_pattern_sole_frame` for sole ``k`` of the (2, ...) arrays of both soles
+    (the same arithmetic, without making the four views)."""
+    local = np.empty(3)
+    for j in range(3):
+        local[j] = (sole_rot[k, 0, j] * (com[0] - sole_pos[k, 0]) + sole_rot[k, 1, j] * (com[1] - sole_pos[k, 1])
+                    + sole_rot[k, 2, j] * (com[2] - sole_pos[k, 2]))
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = (target_pos[k, i] + target_rot[k, i, 0] * local[0] + target_rot[k, i, 1] * local[1]
+                  + target_rot[k, i, 2] * local[2])
     return out

@@ -112,6 +112,25 @@ def test_the_measurement_is_never_written(spec, name):
         before = [a.copy() for a in meas[1:]]
 
 
+def test_sole_frame_is_the_per_sole_kernel_bit_for_bit(spec):
+    """Walking, pushed, both support feet: the stage's kernel on both soles' arrays gives
+    exactly the per-sole kernel's COG."""
+    pattern = named_pattern(spec, "walk")
+    sim = Simulation(spec)
+    sim.schedule_push(Push(0.01, (1.0, -0.7, 0.0), 0.05))
+    feet = set()
+    for i in range(0, 1500, 7):
+        for _ in range(7):
+            sim.step(pattern.sample(sim.tick + 1).theta)
+        meas, now = sim.measure(), pattern.sample(sim.tick)
+        k = 0 if now.support_foot == "right" else 1
+        feet.add(k)
+        want = _in_pattern_sole_frame(meas.com, meas.sole_pos[k], meas.sole_rot[k], now.feet.pos[k],
+                                      now.feet.rot[k])
+        assert np.array_equal(SoleFrame().step(meas.com, meas, now, None), want), i
+    assert feet == {0, 1}
+
+
 def test_sole_frame_and_relative_height_by_hand(spec):
     pattern = named_pattern(spec, "stand")
     sim = Simulation(spec)
