@@ -18,6 +18,7 @@ The progress bar is SB3's (``learn(progress_bar=True)``).
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Any
 
@@ -139,14 +140,26 @@ class AtomicCheckpointCallback(CheckpointCallback):
 
     def _on_step(self) -> bool:
         if self.n_calls % self.save_freq == 0:
-            if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
-                path = self._checkpoint_path("replay_buffer_", extension="pkl")
-                atomic_write(path, self.model.save_replay_buffer)
-            vn = self.model.get_vec_normalize_env()
-            if self.save_vecnormalize and vn is not None:
-                save_vecnormalize_atomic(vn, self._checkpoint_path("vecnormalize_", extension="pkl"))  # + .npz
             path = self._checkpoint_path(extension="zip")
-            atomic_write(path, self.model.save)
+            written: list[Path] = []  # this checkpoint's new companions, removed again if the model cannot be saved
+            before = {p for p in Path(self.save_path).glob("*") if p.is_file()} if Path(self.save_path).is_dir() \
+                else set()
+            try:
+                if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+                    written.append(Path(self._checkpoint_path("replay_buffer_", extension="pkl")))
+                    atomic_write(written[-1], self.model.save_replay_buffer)
+                vn = self.model.get_vec_normalize_env()
+                if self.save_vecnormalize and vn is not None:
+                    stats = Path(self._checkpoint_path("vecnormalize_", extension="pkl"))
+                    written += [stats, stats.with_suffix(".npz")]
+                    save_vecnormalize_atomic(vn, stats)  # + .npz
+                atomic_write(path, self.model.save)
+            except BaseException:  # e.g. the disk full: no half checkpoint is left to be found by --resume
+                for p in written:
+                    if p not in before:
+                        with contextlib.suppress(OSError):
+                            p.unlink(missing_ok=True)
+                raise
             if self.verbose >= 2:
                 print(f"Saving model checkpoint to {path}")
         return True

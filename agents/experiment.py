@@ -265,6 +265,11 @@ class Experiment:
             previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the save
             try:
                 result = self.save(status, error, wall)
+            except OSError:  # BalanceEnvWriteError too: the disk full
+                if status != "error":
+                    raise
+                # the run failed already (e.g. a checkpoint on a full disk): its own error is the one to
+                # report, once; the result.yml that could not be written on top of it is not another
             finally:
                 signal.signal(signal.SIGINT, previous)
                 self.close()

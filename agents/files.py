@@ -14,6 +14,7 @@ one.  The result has mode ``0666 & ~umask`` (0644 under the usual umask 022), li
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import os
 import re
@@ -21,6 +22,8 @@ import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+from balance_env.fileio import write_error
 
 from .plain import dump_yaml, to_plain
 from .safeload import write_vecnormalize_npz
@@ -48,18 +51,25 @@ def _umask() -> int:
 def atomic_write(path: str | Path, write: Callable[[str], None]) -> Path:
     """Call ``write(tmp)`` on a temporary path next to ``path``, then rename it to ``path``
     (mode ``0666 & ~umask``).  On any error (or a KeyboardInterrupt) the temporary file is
-    removed and ``path`` is untouched."""
+    removed and ``path`` is untouched; an ``OSError`` (the disk full) is raised as a
+    :class:`~balance_env.fileio.BalanceEnvWriteError` naming ``path`` and why."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+    except OSError as exc:
+        raise write_error(path, exc) from exc
     try:
         write(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise write_error(path, exc) from exc
         raise
     return path
 

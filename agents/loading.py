@@ -52,6 +52,7 @@ from .hparams import ALGO_NAMES, DEFAULT_ACTION_MODE, normalize_kwargs
 from .models import get_algo_class
 from .safeload import (
     ObsNormalization,
+    check_saved_algo,
     file_space_shapes,
     load_model_safe,
     read_model_zip,
@@ -311,6 +312,7 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
             env_id = env_id or args.get("env")
             env_kwargs = {**zoo_kwargs, **(env_kwargs or {})}
     limit_threads(1)
+    check_saved_algo(path, _check_zip(path, algo), algo, spec)  # a sac: name for a PPO model: said here, plainly
     if trust:
         warn_trusted(path)
         if config is None and action_mode is None:
@@ -325,7 +327,6 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
             raise BalanceEnvValueError(f"{path} is not a valid SB3 {algo.upper()} model "
                                        f"({type(exc).__name__}: {exc})") from exc
     else:
-        _check_zip(path, algo)
         if config is None and action_mode is None:
             raise _no_mode_error(path)
         cfg = config or {}
@@ -351,8 +352,9 @@ def load_agent(spec: str, action_mode: str | None = None, env_kwargs: dict | Non
     return Agent(algo, model, vn, config, path, env_id=env_id, action_mode=action_mode, env_kwargs=env_kwargs)
 
 
-def _check_zip(path: Path, algo: str) -> None:
-    """A readable SB3 zip (its data JSON and its members), before anything is built."""
+def _check_zip(path: Path, algo: str) -> dict:
+    """A readable SB3 zip (its data JSON and its members), before anything is built; its
+    data (JSON, nothing unpickled)."""
     try:
         with zipfile.ZipFile(path) as z:
             names = z.namelist()
@@ -361,8 +363,10 @@ def _check_zip(path: Path, algo: str) -> None:
             bad = z.testzip()
             if bad is not None:
                 raise ValueError(f"corrupt member {bad!r}")
-            if not isinstance(json.loads(z.read("data")), dict):
+            data = json.loads(z.read("data"))
+            if not isinstance(data, dict):
                 raise ValueError("its 'data' entry is not a JSON object")
+            return data
     except (zipfile.BadZipFile, OSError, EOFError, ValueError, UnicodeDecodeError) as exc:
         raise BalanceEnvValueError(f"{path} is not a valid SB3 {algo.upper()} model "
                                    f"({type(exc).__name__}: {exc})") from exc

@@ -27,7 +27,7 @@ from balance_env.errors import BalanceEnvFileError, BalanceEnvTypeError, Balance
 
 from .files import find_companion, find_run_config, find_vecnormalize, zoo_params_dir
 from .loading import Agent, agent_model_path, bundled_agents, load_agent
-from .safeload import read_obs_normalization, trusted
+from .safeload import check_saved_algo, read_obs_normalization, trusted
 
 __all__ = ["SB3PolicyLoader", "ppo", "sac", "RL_MODULES"]
 
@@ -145,12 +145,13 @@ def _check_model_zip(name: str, path: Path) -> None:
             if "data" not in names or "policy.pth" not in names:
                 raise BalanceEnvValueError(f"{path} is not an SB3 model: it lacks 'data'/'policy.pth' "
                                            f"(has {names[:6]}; controller {name!r})")
-            json.loads(z.read("data"))
+            data = json.loads(z.read("data"))
     except (zipfile.BadZipFile, OSError, EOFError, ValueError, UnicodeDecodeError) as exc:
         if isinstance(exc, BalanceEnvValueError):
             raise
         raise BalanceEnvValueError(f"{path} is not a readable SB3 model zip ({type(exc).__name__}: {exc}; "
                                    f"controller {name!r})") from exc
+    check_saved_algo(path, data, name.partition(":")[0].strip().lower(), name)
 
 
 #: The ``ppo:`` policies (entry point ``balance_env.policies``: ``ppo``).

@@ -57,7 +57,7 @@ from .models import get_algo_class
 __all__ = ["TRUST_ENV", "trusted", "warn_trusted", "ModelFile", "read_model_zip", "file_space_shapes",
            "file_box", "policy_kwargs_of", "build_policy", "check_state_dict", "SafeModel", "load_model_safe",
            "ObsNormalization", "read_vecnormalize_npz", "read_vecnormalize_pkl", "read_obs_normalization",
-           "write_vecnormalize_npz", "convert_vecnormalize", "NPZ_FORMAT"]
+           "write_vecnormalize_npz", "convert_vecnormalize", "NPZ_FORMAT", "saved_algo", "check_saved_algo"]
 
 #: The environment variable that, set to ``1``, makes every load trusted (SB3's full loader).
 TRUST_ENV = "BALANCE_ENV_TRUST_AGENT"
@@ -118,15 +118,54 @@ def read_model_zip(path: str | Path, device: str = "cpu") -> ModelFile:
     if not isinstance(raw, dict):
         raise BalanceEnvValueError(f"{path}: its 'data' entry is not a JSON object")
     data = {k: _readable(v) for k, v in raw.items()}
+    if not zipfile.is_zipfile(io.BytesIO(pth)) and not pth.startswith(b"\x80"):  # torch.save writes either
+        raise BalanceEnvValueError(f"{path}: policy.pth is not a PyTorch file (neither the zip archive nor the "
+                                   f"pickle torch.save writes; {len(pth)} bytes): the model file is damaged")
     try:
         state = torch.load(io.BytesIO(pth), map_location=device, weights_only=True)
     except Exception as exc:  # weights_only refuses anything but tensors and plain containers
+        first = (str(exc).strip().splitlines() or [""])[0][:300]
         raise BalanceEnvValueError(f"{path}: policy.pth is not a plain state dict of tensors ({type(exc).__name__}: "
-                                   f"{exc}); if you trust the file, load it with trust=True "
+                                   f"{first}); if you trust the file, load it with trust=True "
                                    f"({TRUST_ENV}=1)") from exc
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise BalanceEnvValueError(f"{path}: policy.pth is not a state dict of tensors")
     return ModelFile(path, data, OrderedDict(state), version)
+
+
+#: Fields of a model's ``data`` that only that algorithm's models have (SB3 saves every
+#: constructor argument): PPO's epochs and clipping, SAC's entropy target and soft update.
+_ALGO_FIELDS = {"ppo": ("n_epochs", "clip_range", "gae_lambda"), "sac": ("target_entropy", "tau", "ent_coef")}
+#: The module of each algorithm's own policy class (PPO's is SB3's ActorCriticPolicy, A2C's too).
+_POLICY_MODULES = {"stable_baselines3.sac.policies": "sac", "stable_baselines3.td3.policies": "td3",
+                   "stable_baselines3.dqn.policies": "dqn"}
+
+
+def saved_algo(data: dict) -> str | None:
+    """The algorithm that saved a model, from its ``data`` JSON (read as JSON: nothing is
+    unpickled): ``"sac"`` (``td3``, ``dqn``) by the module of its policy class, ``"ppo"`` /
+    ``"sac"`` by fields only that algorithm saves; None when the data does not tell."""
+    if not isinstance(data, dict):
+        return None
+    desc = data.get("policy_class")
+    module = desc.get("__module__") if isinstance(desc, dict) else None
+    if module in _POLICY_MODULES:
+        return _POLICY_MODULES[module]
+    for algo, fields in _ALGO_FIELDS.items():
+        if all(f in data for f in fields):
+            return algo
+    return None
+
+
+def check_saved_algo(path: Path | str, data: dict, algo: str, name: str | None = None) -> None:
+    """Refuse a model saved by another algorithm than the ``algo:`` of its name (a ``sac:``
+    name for a PPO model): a :class:`~balance_env.errors.BalanceEnvValueError` naming both."""
+    saved = saved_algo(data)
+    if saved is not None and saved != algo:
+        spec = name if name is not None else f"{algo}:{path}"
+        rest = spec.partition(":")[2] or str(path)
+        raise BalanceEnvValueError(f"{path} is a {saved.upper()} model (its saved data says so), but {spec!r} "
+                                   f"names it as {algo.upper()} ({algo}:); use {saved}:{rest}")
 
 
 def file_space_shapes(mf: ModelFile) -> dict[str, tuple[int, ...]]:

@@ -60,6 +60,7 @@ import yaml
 
 import balance_env
 from balance_env.errors import BalanceEnvLockedError, did_you_mean
+from balance_env.fileio import BalanceEnvWriteError
 from balance_env.robot import DEFAULT_ROBOT, robot_names
 
 from . import sweep as sweep_mod
@@ -515,4 +516,6 @@ def main(argv: list[str] | None = None) -> int:
                               verbose=args.verbose)
     except (ConfigError, BalanceEnvLockedError) as exc:
         parser.error(str(exc))
+    except BalanceEnvWriteError as exc:  # the disk full: one line, no usage (the command line was right)
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
     return 130 if result["status"] == "interrupted" else 0

@@ -14,11 +14,17 @@ holder writes into the lock file.  The lock belongs to the open file, so it goes
 holder exits, however it exits: a lock file left by a killed process does not block the
 next one.  POSIX only (``fcntl``); on a network file system ``flock`` is only as good as
 the server's support for it.
+
+A write that the operating system refuses (the disk full, ``ENOSPC``; a quota,
+``EDQUOT``; any other ``OSError``) is one :class:`BalanceEnvWriteError` naming the file
+and why (:func:`write_error`), raised once: the temporary file is removed, the target
+left as it was, and the file object is closed without a second attempt to flush it.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 import threading
@@ -27,17 +33,49 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-from .errors import BalanceEnvFileError, BalanceEnvLockedError
+from .errors import BalanceEnvError, BalanceEnvFileError, BalanceEnvLockedError
 
 try:
     import fcntl
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None
 
-__all__ = ["atomic_file", "atomic_write", "file_mode", "folder_lock", "LOCK_NAME"]
+__all__ = ["atomic_file", "atomic_write", "file_mode", "folder_lock", "LOCK_NAME", "BalanceEnvWriteError",
+           "write_error", "DISK_FULL"]
 
 #: The lock file's name inside a locked folder.
 LOCK_NAME = ".lock"
+
+#: The ``errno`` values that mean "no room left": the disk full, a quota exceeded.
+DISK_FULL = frozenset(e for e in (errno.ENOSPC, getattr(errno, "EDQUOT", None)) if e is not None)
+
+
+class BalanceEnvWriteError(BalanceEnvError, OSError):
+    """A file that cannot be written: the disk is full (:data:`DISK_FULL`) or the system
+    refused the write.  ``path`` is the file, ``errno`` the system's error number; the
+    message names both the file and why (:func:`write_error`)."""
+
+    def __init__(self, message: str, path=None, code: int | None = None):
+        super().__init__(message)
+        self.path, self.errno = path, code
+
+    def __str__(self) -> str:  # OSError's own __str__ would print "[Errno ...]" forms of its args
+        return str(self.args[0]) if self.args else ""
+
+
+def write_error(path: str | Path, exc: OSError, what: str = "") -> BalanceEnvWriteError:
+    """The :class:`BalanceEnvWriteError` of ``exc`` (an ``OSError`` while writing
+    ``path``; ``what``: what the file is, e.g. ``"the manifest"``): "cannot write PATH:
+    the disk is full (No space left on device)" for :data:`DISK_FULL`, else the
+    system's reason.  An error that already is one is returned as it is."""
+    if isinstance(exc, BalanceEnvWriteError):
+        return exc
+    code = getattr(exc, "errno", None)
+    reason = getattr(exc, "strerror", None) or (os.strerror(code) if code else None) or str(exc) or type(exc).__name__
+    why = f"the disk is full ({reason}): free some space and run it again" if code in DISK_FULL else reason
+    return BalanceEnvWriteError(f"cannot write {path}{f' ({what})' if what else ''}: {why}", path=Path(path),
+                                code=code)
+
 
 _umask_guard = threading.Lock()
 #: The file descriptors of the locks this process holds (closed in a forked child).
@@ -70,17 +108,31 @@ def file_mode() -> int:
 def atomic_file(path: str | Path, mode: str = "wb") -> Iterator[IO]:
     """Open a temporary file next to ``path``; on a clean exit it is flushed, fsync'ed,
     given the permissions of :func:`file_mode` and renamed over ``path``; on an exception
-    it is removed."""
+    it is removed (``path`` is left as it was).  An ``OSError`` on the way (the disk
+    full) is raised once, as a :class:`BalanceEnvWriteError` naming ``path``."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
     try:
-        with os.fdopen(fd, mode) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    except OSError as exc:
+        raise write_error(path, exc) from exc
+    f = None
+    try:
+        f = os.fdopen(fd, mode)
+        yield f
+        f.flush()
+        os.fsync(f.fileno())
+        f.close()
         os.chmod(tmp, file_mode())  # mkstemp makes it private (0o600)
         os.replace(tmp, path)
+    except OSError as exc:
+        raise write_error(path, exc) from exc
     finally:
+        if f is None:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        elif not f.closed:
+            with contextlib.suppress(OSError):  # a failed flush fails again here: once is enough
+                f.close()
         if os.path.exists(tmp):
             os.unlink(tmp)
 
@@ -132,6 +184,8 @@ def _make_folder(folder: Path, what: str) -> list[Path]:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
+        if exc.errno in DISK_FULL:
+            raise write_error(folder, exc, f"a folder for {what}") from exc
         raise BalanceEnvFileError(f"{folder} cannot be created ({exc.strerror}): cannot hold {what}") from exc
     return created
 
@@ -191,8 +245,11 @@ def folder_lock(folder: str | Path, what: str = "files", hint: str = "") -> Iter
     owner = os.getpid()
     _held.add(fd)
     try:
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{owner}\n{what}\n".encode(), 0)
+        try:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{owner}\n{what}\n".encode(), 0)
+        except OSError as exc:
+            raise write_error(lock, exc, "the folder's lock file") from exc
         yield folder
     finally:
         if os.getpid() == owner:  # not in a forked child that unwinds its copy of this frame

@@ -52,6 +52,17 @@ removed at the end): a second ``evaluate`` on the same folder is refused at once
 status 2, naming the first one's pid) and writes nothing; a lock left by a killed run
 does not block.
 
+Every agent named (``ALGO:NAME``, ``ALGO:PATH``) is loaded once before anything is written
+and checked against the env of its episodes (:func:`check_agents`): a ``sac:`` name for a
+PPO model, a damaged model zip, an action or observation size that env does not give are
+errors then (exit status 2), not a worker's traceback after the reference's episodes.  A
+model saved without this project's ``config.yml`` (a plain SB3 model) is scored in the
+registered observation layout its observation size names (the ``-v2`` ids' 82 values, the
+69 of ``-v0``/``-v1``), said in a note; ``--agent-env-id ID`` names it instead.  Warnings
+an agent raises while it loads or acts are printed once per agent and run.  A write the
+system refuses (the disk full) is one error naming the file; the episodes written before
+it are kept, and nothing half-written is counted by ``--resume``.
+
 Examples:
   python evaluate.py
   python evaluate.py --suite envelope --controllers open_loop,cog_jacobian --workers 2
@@ -64,6 +75,7 @@ Examples:
       --controllers open_loop,cog_jacobian,cog_jacobian_robust --reference open_loop --out results/reporting
   python evaluate.py --controllers ppo:zoo_run/best_model.zip --agent-action-mode residual \\
       --agent-env-kwargs '{"observation_extras": "all"}'
+  python evaluate.py --controllers cog_jacobian,ppo:my_model.zip --agent-action-mode residual
   python evaluate.py --robot strider --suite stand-levels --controllers open_loop,cog_jacobian
 
 ``--robot NAME`` runs the suites on another robot (``balance_env.robot.robot_names``; default
@@ -79,20 +91,25 @@ import argparse
 import contextlib
 import importlib.util
 import json
+import math
 import multiprocessing as mp
 import os
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from ..actions import action_mode_names
+import gymnasium as gym
+
+from ..actions import action_mode_names, make_action_mode
 from ..constants import TICK
-from ..env import ACTION_MODES
+from ..env import ACTION_MODES, ENV_VERSION, BalanceEnv
 from ..errors import BalanceEnvError, BalanceEnvValueError, did_you_mean
-from ..fileio import atomic_write, folder_lock
+from ..fileio import DISK_FULL, BalanceEnvWriteError, atomic_write, folder_lock, write_error
 from ..plots import plot_envelope, plot_fall_rates
+from ..policies import load_policy
 from ..robot import DEFAULT_ROBOT, get_robot, robot_name, robot_names
 from .report import comparison_table, pooled_comparison_table, pooled_report, report
 from .runner import (
@@ -120,7 +137,7 @@ from .suites import (
 __all__ = [
     "DEFAULT_SUITES", "DEFAULT_ANALYTIC", "AGENT_SUITES", "DEFAULT_AGENTS", "DEFAULT_EPISODES", "default_episodes",
     "default_controllers", "main", "build_parser", "run_suites", "run_draws", "parse_suite_seeds", "draw_folder",
-    "prog_name",
+    "prog_name", "check_agents",
 ]
 
 DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
@@ -164,16 +181,54 @@ def default_controllers(suite: str, robot: str | None = None) -> list[str]:
 
 
 def _task(args):
+    """One episode (or envelope search); returns (controller, index, result, warnings):
+    the warnings it raised as (category, message) pairs, each once, for the parent to
+    print once per controller (:class:`_Warnings`), not once per episode and worker."""
     controller, scenario_dict, envelope, agent_options = args
     sc = Scenario.from_dict(scenario_dict)
-    res = (envelope_search(controller, sc, **agent_options) if envelope
-           else run_episode(controller, sc, **agent_options))
-    return controller, scenario_dict["index"], res
+    with warnings.catch_warnings(record=True) as caught:
+        res = (envelope_search(controller, sc, **agent_options) if envelope
+               else run_episode(controller, sc, **agent_options))
+    return controller, scenario_dict["index"], res, list(dict.fromkeys(_warning_key(w) for w in caught))
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the main process (which then stops the pool)."""
+def _warning_key(w: warnings.WarningMessage) -> tuple[str, str]:
+    return w.category.__name__, str(w.message)
+
+
+class _Warnings:
+    """The warnings of a run, printed once per controller (``prog: warning: NAME: ...``,
+    on stderr, above the progress bar): at load time in this process and from the
+    episodes' workers."""
+
+    def __init__(self):
+        self.seen: set[tuple[str, str, str]] = set()
+
+    def emit(self, controller: str, caught: Iterable[tuple[str, str]], bar=None) -> None:
+        for category, message in caught:
+            if (controller, category, message) in self.seen:
+                continue
+            self.seen.add((controller, category, message))
+            kind = "" if category == "UserWarning" else f"{category}: "
+            line = f"{prog_name()}: warning: {controller}: {kind}{message}"
+            if bar is not None:
+                bar.write(line, file=sys.stderr)
+            else:
+                print(line, file=sys.stderr, flush=True)
+
+
+def _init_worker() -> None:
+    """A pool worker: Ctrl-C is left to the main process (which then stops the pool), and
+    torch, where this process already has it (the agents were loaded here before the
+    fork, :func:`check_agents`), computes on one thread, as a worker that imports it
+    itself does (``OMP_NUM_THREADS=1``): the OpenMP thread team a forked child inherits
+    from a parent that used several threads does not exist in the child, and its first
+    parallel region would wait for it forever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        with contextlib.suppress(Exception):
+            torch.set_num_threads(1)
 
 
 def _map(tasks: list, workers: int, backend: str) -> Iterator:
@@ -194,7 +249,7 @@ def _map(tasks: list, workers: int, backend: str) -> Iterator:
         return
     # fork where the platform has it: workers start in milliseconds instead of re-importing
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    with ctx.Pool(workers, initializer=_ignore_sigint) as pool:
+    with ctx.Pool(workers, initializer=_init_worker) as pool:
         yield from pool.imap(_task, tasks, chunksize=1)
 
 
@@ -222,7 +277,9 @@ def _split(text: str, what: str) -> list[str]:
 _SCENARIO_KEYS = ("pattern", "pushes", "control_period", "episode_duration", "world")
 
 
-def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict:
+def _agent_options(action_mode: str | None, env_kwargs_json: str | None, env_id: str | None = None) -> dict:
+    """``--agent-action-mode``, ``--agent-env-kwargs`` and ``--agent-env-id`` checked:
+    ``{"action_mode", "env_kwargs"}`` and ``"env_id"`` where one is given."""
     modes = action_mode_names()
     if action_mode is not None and action_mode not in modes:
         raise BalanceEnvValueError(f"--agent-action-mode {action_mode!r}; allowed: {', '.join(modes)}"
@@ -251,25 +308,222 @@ def _agent_options(action_mode: str | None, env_kwargs_json: str | None) -> dict
         if "robot" in env_kwargs:
             raise BalanceEnvValueError("--agent-env-kwargs sets robot: the robot is the suite's, give it with "
                                        "--robot")
-    return {"action_mode": action_mode, "env_kwargs": env_kwargs}
+    out = {"action_mode": action_mode, "env_kwargs": env_kwargs}
+    if env_id is not None:
+        ids = list(_balance_ids())
+        if env_id not in ids:
+            raise BalanceEnvValueError(f"--agent-env-id {env_id!r} is not a registered id of this environment; "
+                                       f"allowed: {', '.join(ids)}{did_you_mean(env_id, ids)}")
+        out["env_id"] = env_id
+    return out
+
+
+# ---------------------------------------------------------------- the agents, checked before anything is written
+def _balance_ids() -> dict[str, dict]:
+    """Every registered id of :class:`~balance_env.env.BalanceEnv` with its kwargs, in
+    registration order."""
+    return {env_id: dict(spec.kwargs or {}) for env_id, spec in gym.registry.items()
+            if spec.entry_point in ("balance_env.env:BalanceEnv", BalanceEnv)}
+
+
+def _layout(kwargs: dict) -> dict:
+    """A registered id's kwargs less those the benchmark's scenario sets (and the robot):
+    what it adds to an agent's env, its observation layout (``observation_extras``)."""
+    return {k: v for k, v in kwargs.items() if k not in _SCENARIO_KEYS and k != "robot"}
+
+
+def _episode_kwargs(name: str, env_id: str | None, env_kwargs: dict | None, action_mode: str | None,
+                    robot) -> dict:
+    """The :class:`~balance_env.env.BalanceEnv` arguments of an agent's benchmark episodes
+    (less the scenario's pattern and episode duration), as the runner assembles them
+    (``runner._run_env``): the id's registered kwargs, the agent's env kwargs over them,
+    its action mode, the benchmark's control period, no pushes and no world of its own.
+    An agent trained on another robot or at another control period is refused, as there."""
+    registered = dict(gym.spec(env_id).kwargs) if env_id in gym.registry else {}
+    kw = {**registered, **(env_kwargs or {})}
+    trained_on = kw.pop("robot", None)
+    if trained_on is not None and robot_name(trained_on) != robot_name(robot):
+        raise BalanceEnvValueError(f"agent {name!r} acts on robot {robot_name(trained_on)!r}; the scenario is "
+                                   f"for robot {robot_name(robot)!r}")
+    period = kw.get("control_period", CHECK_PERIOD * TICK)
+    if isinstance(period, bool) or not isinstance(period, (int, float)) or abs(period - CHECK_PERIOD * TICK) > 1e-12:
+        raise BalanceEnvValueError(f"agent {name!r} was trained with control_period {period} s; the benchmark "
+                                   f"runs agents at {CHECK_PERIOD * TICK} s")
+    kw.pop("episode_duration", None)
+    kw.pop("pattern", None)  # the scenario's
+    kw.update(action_mode=action_mode, pushes=None, control_period=CHECK_PERIOD * TICK, world=None)
+    return kw
+
+
+def _env_shapes(name: str, kw: dict, robot, pattern: str) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(observation shape, action shape) of ``BalanceEnv(robot=robot, pattern=pattern, **kw)``."""
+    try:
+        env = BalanceEnv(robot=get_robot(robot), pattern=pattern, **kw)
+    except Exception as exc:  # noqa: BLE001  (any failure here is the agent's env's: said before any episode)
+        shown = {k: v for k, v in kw.items() if k not in ("pushes", "world", "control_period")}
+        raise BalanceEnvValueError(f"controller {name!r}: its episodes' env (BalanceEnv on {pattern} with "
+                                   f"{shown}) cannot be built: {type(exc).__name__}: {exc}") from exc
+    try:
+        return tuple(env.observation_space.shape), tuple(env.action_space.shape)
+    finally:
+        env.close()
+
+
+def _kwargs_text(kw: dict) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in kw.items()) or "no extras"
+
+
+def _known_layouts(name: str, user_kwargs: dict, action_mode: str | None, robot, pattern: str) -> list[tuple]:
+    """The observation layouts of the registered ids (each distinct layout once, the
+    current ids' first, BalanceEnv's own defaults among them): (ids, layout kwargs,
+    observation shape, action shape) with the user's env kwargs over each."""
+    groups: dict[str, tuple[dict, list[str]]] = {}
+    for env_id, kwargs in _balance_ids().items():
+        with contextlib.suppress(BalanceEnvError):
+            if "robot" in kwargs and robot_name(kwargs["robot"]) != robot_name(robot):
+                continue  # another robot's id
+        layout = _layout(kwargs)
+        groups.setdefault(json.dumps(layout, sort_keys=True, default=repr), (layout, []))[1].append(env_id)
+    groups.setdefault(json.dumps({}), ({}, []))  # BalanceEnv's defaults (the -v0/-v1 ids' layout)
+    from_current = [g for g in groups.values() if any(i.endswith(f"-v{ENV_VERSION}") for i in g[1])]
+    ordered = from_current + [g for g in groups.values() if g not in from_current]
+    out = []
+    for layout, ids in ordered:
+        kw = _episode_kwargs(name, None, {**layout, **(user_kwargs or {})}, action_mode, robot)
+        out.append((ids, layout, *_env_shapes(name, kw, robot, pattern)))
+    return out
+
+
+def _layouts_text(layouts: list[tuple], action_mode: str | None) -> str:
+    parts = []
+    for ids, layout, obs, _ in layouts:
+        who = ", ".join(ids) if ids else "BalanceEnv's defaults"
+        parts.append(f"{int(math.prod(obs))} ({who}: {_kwargs_text(layout)})")
+    return f"the known observation layouts, with action mode {action_mode!r}, give " + "; ".join(parts)
+
+
+def _modes_with(n_actions: int, robot) -> list[str]:
+    n_joints = get_robot(robot).n_joints
+    out = []
+    for m in action_mode_names():
+        with contextlib.suppress(Exception):  # a registered mode that cannot be made here is no candidate
+            if make_action_mode(m, n_joints).size() == n_actions:
+                out.append(m)
+    return out
+
+
+def _loader_options(agent_options: dict) -> dict:
+    """What an agent is loaded with (``action_mode``, ``env_kwargs``: those given; with
+    ``--agent-env-id``, that id's layout under the given env kwargs)."""
+    opts = {k: agent_options[k] for k in ("action_mode", "env_kwargs") if agent_options.get(k) is not None}
+    if agent_options.get("env_id") is not None:
+        opts["env_kwargs"] = {**_layout(gym.spec(agent_options["env_id"]).kwargs or {}),
+                              **(agent_options.get("env_kwargs") or {})}
+    return opts
+
+
+def _agent_run(name: str, policy, agent_options: dict, robot, patterns: list[str], notes: list[str]) -> dict:
+    """The options the workers load agent ``name`` with (``action_mode``, ``env_kwargs``:
+    :func:`_loader_options`, or, for a model that records no env, the env kwargs of the
+    registered layout its observation size names), after checking the loaded ``policy``
+    against the env of its episodes: robot, control period, action and observation sizes."""
+    user_kwargs, given_id = agent_options.get("env_kwargs"), agent_options.get("env_id")
+    own_id = getattr(policy, "env_id", None)
+    if given_id is not None and own_id is not None and own_id != given_id:
+        raise BalanceEnvValueError(f"--agent-env-id {given_id!r} conflicts with controller {name!r}'s own env id "
+                                   f"{own_id!r} (its config.yml): leave --agent-env-id out")
+    run = _loader_options(agent_options)
+    obs_space, act_space = getattr(policy, "observation_space", None), getattr(policy, "action_space", None)
+    the_mode = getattr(policy, "action_mode", None) or agent_options.get("action_mode")
+    env_kwargs = dict(getattr(policy, "env_kwargs", None) or {})
+    for pattern in patterns:
+        kw = _episode_kwargs(name, own_id, env_kwargs, the_mode, robot)
+        obs, act = _env_shapes(name, kw, robot, pattern)
+        if act_space is not None and tuple(act_space.shape) != act:
+            n = int(math.prod(act_space.shape))
+            fit = _modes_with(n, robot)
+            raise BalanceEnvValueError(
+                f"controller {name!r} acts with {n} numbers, but action mode {the_mode!r} takes "
+                f"{int(math.prod(act))} on robot {robot_name(robot)!r}; the modes of {n} actions: "
+                f"{', '.join(fit) or 'none'} (--agent-action-mode, for a model saved without its config.yml)")
+        if obs_space is None or tuple(obs_space.shape) == obs:
+            continue
+        n = int(math.prod(obs_space.shape))
+        layouts = _known_layouts(name, user_kwargs, the_mode, robot, pattern)
+        where = (f"its env {own_id!r}" if own_id is not None else
+                 f"--agent-env-id {given_id!r}" if given_id is not None else "its env")
+        if own_id is None and given_id is None:  # a model saved without its env: its observation size names it
+            fits = [(ids, layout) for ids, layout, o, a in layouts if o == tuple(obs_space.shape) and a == act]
+            if fits:
+                ids, layout = fits[0]
+                run["env_kwargs"] = env_kwargs = {**layout, **(user_kwargs or {})}
+                notes.append(f"{name}: the model records no env (no config.yml): its {n} observations are the "
+                             f"layout of {', '.join(ids) or 'BalanceEnv'} ({_kwargs_text(layout)}), so it is "
+                             f"scored with env kwargs {json.dumps(env_kwargs, default=repr)}")
+                continue
+        shown = {k: v for k, v in kw.items() if k not in ("pushes", "world", "control_period")}
+        raise BalanceEnvValueError(
+            f"controller {name!r} takes observations of {n} numbers, but {where} (BalanceEnv with "
+            f"{_kwargs_text(shown)}) gives {int(math.prod(obs))}; {_layouts_text(layouts, the_mode)}: give the "
+            "model's env with --agent-env-id or its observation_extras with --agent-env-kwargs")
+    return run
+
+
+def check_agents(controllers: dict[str, list[str]], agent_options: dict | None = None,
+                 robot: str | None = None) -> tuple[dict[str, dict], _Warnings]:
+    """Load every agent of ``controllers`` (suite -> names) once, here, before anything
+    is written, and check it against the env of its episodes (robot, control period,
+    action and observation sizes, the layout of a model saved without its env:
+    :func:`_agent_run`).  The warnings raised meanwhile (the loader's, the env's) are
+    printed once per agent.  Returns (agent -> the options its workers load it with,
+    the run's :class:`_Warnings`).  Any failure is a
+    :class:`~balance_env.errors.BalanceEnvError` naming the agent."""
+    agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
+    said = _Warnings()
+    runs: dict[str, dict] = {}
+    notes: list[str] = []
+    for name in dict.fromkeys(c for cs in controllers.values() for c in cs):
+        if not is_agent(name):
+            continue
+        patterns = sorted({p for su, cs in controllers.items() if name in cs
+                           for p in ((get_suite(su).pattern,) if get_suite(su).pattern else ("stand", "walk"))})
+        with warnings.catch_warnings(record=True) as caught:
+            try:
+                policy = load_policy(name, **_loader_options(agent_options))
+            except BalanceEnvError:
+                raise
+            except Exception as exc:  # noqa: BLE001  (a loader's own failure: said now, not in a worker)
+                raise BalanceEnvValueError(f"controller {name!r} cannot be loaded: {type(exc).__name__}: "
+                                           f"{exc}") from exc
+            runs[name] = _agent_run(name, policy, agent_options, robot, patterns, notes)
+        said.emit(name, dict.fromkeys(_warning_key(w) for w in caught))
+    for note in notes:
+        print(f"{prog_name()}: note: {note}", file=sys.stderr, flush=True)
+    return runs, said
 
 
 def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: int, episodes: int, workers: int,
              backend: str, plots: bool, progress: bool, agent_options: dict,
-             reference: str | None = DEFAULT_REFERENCE) -> dict:
+             reference: str | None = DEFAULT_REFERENCE, agent_runs: dict[str, dict] | None = None,
+             said: _Warnings | None = None) -> dict:
+    """Run a suite's missing episodes into ``folder``; ``agent_runs``: agent -> the options
+    its episodes load it with (:func:`check_agents`; None: ``agent_options``' own)."""
     scenarios, h = folder.scenarios, folder.manifest["scenario_hash"]
     done = list(folder.records)
     have = {(r["controller"], r["index"]) for r in done}
     envelope = suite == "envelope"
-    opts = {k: v for k, v in agent_options.items() if v is not None}
-    tasks = [(c, s.as_dict(), envelope, opts if is_agent(c) else {})
+    if agent_runs is None:
+        agent_runs = {c: _loader_options(agent_options) for c in controllers if is_agent(c)}
+    said = said if said is not None else _Warnings()
+    tasks = [(c, s.as_dict(), envelope, agent_runs.get(c, {}) if is_agent(c) else {})
              for c in controllers for s in scenarios if (c, s.index) not in have]
     by_index = {s.index: s for s in scenarios}
     t0 = time.perf_counter()
     n_have = sum(1 for c, _ in have if c in controllers)
     bar = _progress(len(tasks) + n_have, n_have, suite, progress)
     with folder.append() as f:
-        for controller, index, res in _map(tasks, workers, backend):
+        for controller, index, res, caught in _map(tasks, workers, backend):
+            said.emit(controller, caught, bar)
             sc = by_index[index]
             rec = {"scenario_hash": h, "suite": suite, "controller": controller, "index": index,
                    "level": sc.level, "pattern": sc.pattern, "pushes": list(sc.pushes), **res}
@@ -287,7 +541,10 @@ def _run_one(folder: ResultsFolder, suite: str, controllers: list[str], seed: in
     atomic_write(folder.folder / "summary.md", text)
     if plots:
         png = folder.folder / ("envelope.png" if envelope else "fall_rate.png")
-        (plot_envelope if envelope else plot_fall_rates)(summary, png)
+        try:
+            (plot_envelope if envelope else plot_fall_rates)(summary, png)
+        except OSError as exc:
+            raise write_error(png, exc, "a plot") from exc
     print(f"\n{text}", flush=True)
     return summary
 
@@ -330,6 +587,7 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
     agent_options = agent_options or {"action_mode": None, "env_kwargs": None}
     suites = list(suites)
     n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
+    agent_runs, said = check_agents({s: controllers[s] for s in suites}, agent_options, robot)  # nothing written yet
     with contextlib.ExitStack() as locks:
         if len(suites) > 1:
             _lock(locks, Path(out))
@@ -337,7 +595,7 @@ def run_suites(suites: Iterable[str], controllers: dict[str, list[str]], episode
                                     robot))
                    for s in suites]
         summaries = {s: _run_one(folder, s, controllers[s], seed, n_of[s], workers, backend, plots, progress,
-                                 agent_options, reference)
+                                 agent_options, reference, agent_runs, said)
                      for s, folder in folders}
         if len(summaries) > 1:
             text = comparison_table(summaries)
@@ -419,19 +677,22 @@ def run_draws(suites: Iterable[str], controllers: dict[str, list[str]], episodes
         raise BalanceEnvValueError("the envelope suite's scenarios do not depend on the seed: it has no draws to "
                                    "pool; run it without --suite-seeds")
     n_of = episodes if isinstance(episodes, dict) else dict.fromkeys(suites, episodes)
+    checked = check_agents({s: controllers[s] for s in suites}, agent_options, robot)  # nothing written yet
     with contextlib.ExitStack() as locks:
         if len(suites) > 1:
             _lock(locks, Path(out))
         results = _run_draws(suites, controllers, n_of, draws, Path(out), workers, resume, backend, plots, progress,
-                             agent_options, reference, locks, robot)
+                             agent_options, reference, locks, robot, checked)
     return results
 
 
 def _run_draws(suites: list[str], controllers: dict[str, list[str]], n_of: dict[str, int], draws: list[int],
                out: Path, workers: int, resume: bool, backend: str, plots: bool, progress: bool,
                agent_options: dict, reference: str | None, locks: contextlib.ExitStack,
-               robot: str | None = None) -> dict[str, dict]:
-    """:func:`run_draws` with ``out`` locked as needed; the other locks are taken into ``locks``."""
+               robot: str | None = None, checked: tuple | None = None) -> dict[str, dict]:
+    """:func:`run_draws` with ``out`` locked as needed; the other locks are taken into ``locks``;
+    ``checked``: what :func:`check_agents` returned."""
+    agent_runs, said = checked if checked is not None else (None, None)
     folders: dict[str, dict[int, ResultsFolder]] = {}
     for su in suites:
         base = Path(out) / su
@@ -445,7 +706,7 @@ def _run_draws(suites: list[str], controllers: dict[str, list[str]], n_of: dict[
     results: dict[str, dict] = {}
     for su in suites:
         summaries = {s: _run_one(folder, su, controllers[su], s, n_of[su], workers, backend, plots, progress,
-                                 agent_options, reference)
+                                 agent_options, reference, agent_runs, said)
                      for s, folder in folders[su].items()}
         pooled = _pool(folders[su], su, controllers[su], n_of[su], reference)
         base = Path(out) / su
@@ -514,6 +775,11 @@ def build_parser() -> argparse.ArgumentParser:
                          f"rl-baselines3-zoo): one of {', '.join(ACTION_MODES)}")
     ap.add_argument("--agent-env-kwargs", default=None, metavar="JSON",
                     help="BalanceEnv arguments of such agents, a JSON object (e.g. '{\"residual_scale\": 5e-5}')")
+    ap.add_argument("--agent-env-id", default=None, metavar="ID",
+                    help="the registered id such agents were trained on (e.g. balance_env/HOAP1Stand-v2): its "
+                         "observation layout (observation_extras) under --agent-env-kwargs; without it, a model "
+                         "saved without its config.yml is scored in the registered layout its observation size "
+                         "names (checked before any episode)")
     ap.add_argument("--trust-agent", action="store_true",
                     help="load agents with SB3's full loader, which unpickles objects from the agent's files and so "
                          "runs any code they carry; only for files you made or trust (default: the safe loader, "
@@ -535,7 +801,7 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
         raise BalanceEnvValueError(f"--episodes must be >= 1, got {args.episodes}")
     if args.workers < 1:
         raise BalanceEnvValueError(f"--workers must be >= 1, got {args.workers}")
-    agent_options = _agent_options(args.agent_action_mode, args.agent_env_kwargs)
+    agent_options = _agent_options(args.agent_action_mode, args.agent_env_kwargs, args.agent_env_id)
     if args.controllers is None:
         per_suite = {s: default_controllers(s, args.robot) for s in suites}
     else:
@@ -560,8 +826,8 @@ def _prepare(args) -> tuple[list[str], dict[str, list[str]], dict]:
                                    f"({', '.join(given)}){did_you_mean(args.reference, given)}")
     if any(v is not None for v in agent_options.values()) and not any(
             is_agent(c) for cs in per_suite.values() for c in cs):
-        raise BalanceEnvValueError("--agent-action-mode/--agent-env-kwargs apply to agents, but no ALGO:PATH "
-                                   "controller is given")
+        raise BalanceEnvValueError("--agent-action-mode/--agent-env-kwargs/--agent-env-id apply to agents, but no "
+                                   "ALGO:PATH controller is given")
     if args.backend == "ray" and importlib.util.find_spec("ray") is None:
         raise BalanceEnvValueError("--backend ray needs Ray: pip install 'balance_env[ray]'")
     return suites, per_suite, agent_options
@@ -639,8 +905,19 @@ def main(argv=None) -> int:
         else:
             run_draws(suites, per_suite, episodes, draws, args.out, args.workers, args.resume, args.backend,
                       plots, not args.quiet, agent_options, args.reference, args.robot)
+    except BalanceEnvWriteError as exc:
+        print(f"{ap.prog}: error: {exc}; the episodes written before it are kept (rerun with --resume to "
+              "continue)", file=sys.stderr)
+        return 2
     except BalanceEnvError as exc:
         print(f"{ap.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in DISK_FULL:
+            raise
+        where = exc.filename or "a file"  # a write none of the above names
+        print(f"{ap.prog}: error: {write_error(where, exc)}; the episodes written before it are kept (rerun with "
+              "--resume to continue)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("\ninterrupted: the episodes written so far are kept; rerun with --resume to continue", file=sys.stderr)

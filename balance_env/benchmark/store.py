@@ -11,9 +11,14 @@ continues a folder only when all of them agree (a manifest without an environmen
 version counts as version 0).  Every line of ``episodes.jsonl`` is checked
 (:func:`read_records`): it must be one JSON record of this scenario list, of a scenario
 index in it and matching it, carrying its digest, and no (controller, index) pair may
-appear twice; anything else is an error naming the file and the line.  Only a torn
-*last* line (no final newline, as a kill mid-write leaves it) is discarded, when the file
-is next appended to.
+appear twice, and every field must have its type (:data:`FIELD_TYPES`: ``fallen`` true or
+false, the metrics numbers, ...); anything else is an error naming the file, the line and,
+for a field of the wrong type, the field.  Only a torn *last* line (no final newline, as a
+kill mid-write leaves it) is discarded, when the file is next appended to.
+
+**Full disks.**  A record whose write or fsync fails (the disk full) is cut off again and
+the error, a :class:`~balance_env.fileio.BalanceEnvWriteError`, names the episodes file:
+nothing half-written stays in it; the manifest is written atomically (all or nothing).
 
 **Digests.**  Every record carries ``"digest"``: :func:`record_digest`, the first 16 hex
 digits of the SHA-256 of the manifest's scenario hash and the record's canonical JSON
@@ -36,6 +41,7 @@ holds for a caller that has taken it).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.metadata
 import json
@@ -48,13 +54,13 @@ from typing import IO, Any
 from .. import STAND_ID, WALK_ID
 from ..env import ENV_VERSION
 from ..errors import BalanceEnvFileError, BalanceEnvValueError
-from ..fileio import atomic_write, folder_lock
+from ..fileio import atomic_write, folder_lock, write_error
 from ..robot import DEFAULT_ROBOT
 from .suites import Scenario
 
 __all__ = [
     "PRESENTATION_ONLY", "VERSIONED", "code_hash", "library_versions", "env_version", "make_manifest", "ResultsFolder",
-    "read_records", "record_digest", "DIGEST_KEY",
+    "read_records", "record_digest", "DIGEST_KEY", "FIELD_TYPES",
 ]
 
 #: Package files that only draw or write up results: they do not enter :func:`code_hash`.
@@ -66,6 +72,51 @@ _EPISODE_KEYS = ("time_of_fall", "sim_unstable", "max_com_error", "min_zmp_margi
 _ENVELOPE_KEYS = ("critical_impulse", "direction", "evaluations")
 #: The field of a record that holds its :func:`record_digest`.
 DIGEST_KEY = "digest"
+#: The type of each field of a record, as JSON names it: ``"string"``, ``"integer"``,
+#: ``"number"`` (an integer or a float, not a boolean), ``"boolean"``, ``"list"``; with
+#: ``" or null"`` where the field may be null.
+FIELD_TYPES = {
+    "scenario_hash": "string", "suite": "string", "controller": "string", "index": "integer",
+    "level": "number or null", "pattern": "string", "pushes": "list", "fallen": "boolean",
+    "time_of_fall": "number or null", "sim_unstable": "boolean", "max_com_error": "number",
+    "min_zmp_margin": "number or null", "peak_joint_torque": "number",
+    "critical_impulse": "number", "direction": "number", "evaluations": "integer",
+}
+_JSON_NAMES = {"string": "a string", "integer": "an integer", "number": "a number", "boolean": "true or false",
+               "list": "a list"}
+
+
+def _is_type(value, kind: str) -> bool:
+    base, _, null = kind.partition(" or ")
+    if value is None:
+        return bool(null)
+    if base == "boolean":
+        return isinstance(value, bool)
+    if isinstance(value, bool):  # JSON's true/false is no number
+        return False
+    return isinstance(value, {"string": str, "integer": int, "number": (int, float), "list": list}[base])
+
+
+def _json_type(value) -> str:
+    """What JSON calls the type of ``value``."""
+    for t, name in ((type(None), "null"), (bool, "a boolean"), (str, "a string"), ((int, float), "a number"),
+                    (list, "a list"), (dict, "an object")):
+        if isinstance(value, t):
+            return name
+    return type(value).__name__
+
+
+def _check_types(rec: dict, where: str) -> None:
+    for key, kind in FIELD_TYPES.items():
+        if key in rec and not _is_type(rec[key], kind):
+            base, _, null = kind.partition(" or ")
+            want = _JSON_NAMES[base] + (" or null" if null else "")
+            got = repr(rec[key])
+            got = got if len(got) <= 60 else got[:57] + "..."
+            raise BalanceEnvValueError(
+                f"{where}: field {key!r} must be {want}, got {got} ({_json_type(rec[key])}): the line was "
+                "changed by hand or written by another program; refusing to count it: remove the line (--resume "
+                "reruns it) or use another --out")
 
 
 def code_hash() -> str:
@@ -132,14 +183,11 @@ def _check_record(rec: Any, where: str, scenarios: dict[int, Scenario], h: str) 
     missing = [k for k in (*_COMMON_KEYS, *(_ENVELOPE_KEYS if envelope else _EPISODE_KEYS)) if k not in rec]
     if missing:
         raise BalanceEnvValueError(f"{where}: not an episode record, missing {missing}")
+    _check_types(rec, where)  # before the digest: a changed field is named, and a foreign writer's digest is no help
     if rec["scenario_hash"] != h:
         raise BalanceEnvValueError(f"{where} holds results of another scenario list ({str(rec['scenario_hash'])[:12]}"
                                    f" vs {h[:12]}); refusing to mix them: use another --out")
     idx = rec["index"]
-    if not isinstance(rec["controller"], str) or not isinstance(idx, int) or isinstance(idx, bool) \
-            or not isinstance(rec["fallen"], bool):
-        raise BalanceEnvValueError(f"{where}: 'controller' must be a string, 'index' an integer and 'fallen' a "
-                                   f"boolean, got {rec['controller']!r}, {idx!r}, {rec['fallen']!r}")
     sc = scenarios.get(idx)
     if sc is None:
         raise BalanceEnvValueError(f"{where}: scenario index {idx} is not in the scenario list (0 to "
@@ -290,25 +338,48 @@ class ResultsFolder:
 
     def append(self) -> IO[str]:
         """The episodes file opened for appending (the manifest written first if new, a
-        torn last line cut off)."""
-        self.folder.mkdir(parents=True, exist_ok=True)
+        torn last line cut off).  A failed write (the disk full) is a
+        :class:`~balance_env.fileio.BalanceEnvWriteError` naming the file."""
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise write_error(self.folder, exc, "the results folder") from exc
         if self._write:
             atomic_write(self.manifest_path, json.dumps(self.manifest, indent=1))
             self._write = False
-        if self.episodes_path.exists() and self.episodes_path.stat().st_size != self._keep:
-            with open(self.episodes_path, "r+b") as f:
-                f.truncate(self._keep)
-        return open(self.episodes_path, "a", encoding="utf-8")
+        try:
+            if self.episodes_path.exists() and self.episodes_path.stat().st_size != self._keep:
+                with open(self.episodes_path, "r+b") as f:
+                    f.truncate(self._keep)
+            return open(self.episodes_path, "a", encoding="utf-8")
+        except OSError as exc:
+            raise write_error(self.episodes_path, exc, "the episode records") from exc
 
     def write_record(self, f: IO[str], rec: dict) -> None:
         """One record as one line, with its :func:`record_digest` (in :data:`DIGEST_KEY`,
-        last), flushed and fsync'ed; ``rec`` itself is left as it is."""
+        last), written straight to the file (``f``: from :meth:`append`) and fsync'ed;
+        ``rec`` itself is left as it is.  If the write or the fsync fails (the disk full),
+        the file is cut back to where the line began (nothing half-written, nothing not on
+        disk is counted) and the error is a :class:`~balance_env.fileio.BalanceEnvWriteError`
+        naming the file; the records before it are kept."""
         text = json.dumps({k: v for k, v in rec.items() if k != DIGEST_KEY})
         body = json.loads(text)  # the digest of what a reader will parse (a tuple is a list there, ...)
         line = json.dumps({**body, DIGEST_KEY: record_digest(body, self.manifest["scenario_hash"])})
-        f.write(line + "\n")
-        f.flush()
-        os.fsync(f.fileno())
+        data = memoryview((line + "\n").encode("utf-8"))
+        try:
+            f.flush()  # nothing of ours is buffered (the line goes to the descriptor); anything else's first
+            fd = f.fileno()
+            start = os.fstat(fd).st_size  # an append: the line starts at the end
+        except OSError as exc:
+            raise write_error(self.episodes_path, exc, "the episode records") from exc
+        try:
+            while data:  # not through f's buffer: a failed write must not be flushed again when f is closed
+                data = data[os.write(fd, data):]
+            os.fsync(fd)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, start)
+            raise write_error(self.episodes_path, exc, "the episode records") from exc
 
 
 def _version_diff(old: dict | None, new: dict) -> str:
