@@ -10,6 +10,9 @@ messages and exit codes.
 
 from __future__ import annotations
 
+import difflib
+import re
+
 __all__ = [
     "BalanceEnvError", "BalanceEnvValueError", "BalanceEnvTypeError", "BalanceEnvKeyError",
     "BalanceEnvFileError", "BalanceEnvRuntimeError", "BalanceEnvLockedError",
@@ -65,9 +68,6 @@ def did_you_mean(word, choices, cutoff: float = 0.6) -> str:
     A choice whose last part (after a ``/`` or ``:``) is ``word`` itself comes first:
     ``HOAP1Stand-v2`` (no namespace) suggests ``balance_env/HOAP1Stand-v2`` and
     ``stand_residual_ppo`` (no algorithm) ``ppo:stand_residual_ppo``."""
-    import difflib
-    import re
-
     if not isinstance(word, str) or not word.strip():
         return ""
     by_lower: dict[str, str] = {}

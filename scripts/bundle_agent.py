@@ -40,8 +40,11 @@ from balance_env.agents.curves import (  # noqa: E402
     runs_of,
     training_budget,
 )
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # scripts/: plot_training
 from balance_env.agents.files import dump_yaml  # noqa: E402
 from balance_env.agents.loading import PRETRAINED_DIR  # noqa: E402
+from plot_training import main as plot_main  # noqa: E402
 
 RULE = ("median seed by the final held-out fall rate (final_model.zip on the run's own evaluation episodes): "
         "the middle element of the seeds sorted by (final fall rate, seed)")
@@ -113,8 +116,6 @@ def main(argv=None) -> None:
         (tmp / "selection.yml").write_text(dump_yaml({
             "rule": RULE, "chosen_seed": seed, "sweep": str(args.sweep), "command": sweep_manifest.get("command"),
             "seeds": rows}))
-        from plot_training import main as plot_main  # scripts/ is on sys.path when run as a script
-
         plot_main([str(tmp), "--out", str(tmp / "training_curves.png")])
         if target.exists():
             shutil.rmtree(target)

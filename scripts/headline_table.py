@@ -24,10 +24,12 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from balance_env.agents.curves import training_budget  # noqa: E402
+from balance_env.agents.loading import PRETRAINED_DIR  # noqa: E402
 
 from balance_env.benchmark.stats import seed_aggregate, seed_groups  # noqa: E402
 
@@ -59,8 +61,6 @@ def member_budget(member: str) -> dict | None:
     """Steps and wall time of the training run behind a controller spec ``ALGO:PATH``
     (a run folder, or a model file in one), or of a bundled agent (its ``selection.yml``);
     None when neither is found."""
-    from balance_env.agents.loading import PRETRAINED_DIR
-
     _, _, ref = member.partition(":")
     path = Path(ref)
     run = path.parent if path.suffix == ".zip" else path
@@ -68,8 +68,6 @@ def member_budget(member: str) -> dict | None:
         return training_budget(run)
     bundled = PRETRAINED_DIR / ref / "selection.yml"
     if bundled.is_file():
-        import yaml
-
         sel = yaml.safe_load(bundled.read_text())
         row = next((r for r in sel.get("seeds", []) if r.get("seed") == sel.get("chosen_seed")), None)
         if row and row.get("wall_time_s") is not None:

@@ -56,7 +56,18 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import balance_env.agents
+import gymnasium as gym
 import numpy as np
+import yaml
+from balance_env.agents import bundled_agents
+
+import balance_env
+from balance_env.benchmark.runner import run_episode
+from balance_env.benchmark.store import library_versions
+from balance_env.benchmark.suites import SUITES, make_suite, scenario_hash
+from balance_env.controllers import CONTROLLERS
+from balance_env.env import ACTION_MODES
 
 FORMAT = 1
 SUITE_SEED = 0
@@ -145,15 +156,11 @@ def info_record(info: dict) -> dict:
 
 # ---------------------------------------------------------------------- selections
 def versions() -> dict:
-    from balance_env.benchmark.store import library_versions
-
     return library_versions(EXTRA_VERSIONED)
 
 
 def suite_scenarios(suite: str) -> list:
     """The golden scenarios of ``suite``: the first and the last of its small list."""
-    from balance_env.benchmark.suites import make_suite
-
     scenarios = make_suite(suite, SUITE_EPISODES, seed=SUITE_SEED)
     picks = sorted({0, len(scenarios) - 1})[:SCENARIOS_PER_SUITE]
     return [scenarios[k] for k in picks]
@@ -161,26 +168,17 @@ def suite_scenarios(suite: str) -> list:
 
 def scenario_at(suite: str, index: int):
     """Scenario ``index`` of ``make_suite(suite, 1, seed=0)`` (None if there is none)."""
-    from balance_env.benchmark.suites import make_suite
-
     scenarios = make_suite(suite, SUITE_EPISODES, seed=SUITE_SEED)
     return scenarios[index] if 0 <= index < len(scenarios) else None
 
 
 def registered_ids() -> list[str]:
-    import gymnasium as gym
-
-    import balance_env  # noqa: F401  (registers the ids)
-
     return sorted(k for k in gym.registry if k.startswith("balance_env/"))
 
 
 def agent_cases() -> list[tuple[str, str]]:
     """(controller, suite) of every runner-env episode: each bundled agent on a suite of
     its pattern, then ``joint_residual`` standing and walking."""
-    import yaml
-    from balance_env.agents import bundled_agents
-
     out = []
     for name, model in sorted(bundled_agents().items()):
         cfg = yaml.safe_load((model.parent / "config.yml").read_text()) or {}
@@ -196,9 +194,6 @@ def agent_cases() -> list[tuple[str, str]]:
 def episode_record(controller: str, suite: str, sc) -> dict:
     """One ``run_episode`` record: the controller, suite, scenario index and hash, and
     every field the runner returns (under ``result``)."""
-    from balance_env.benchmark.runner import run_episode
-    from balance_env.benchmark.suites import scenario_hash
-
     result = run_episode(controller, sc)
     return {"controller": controller, "suite": suite, "index": sc.index, "scenario_hash": scenario_hash([sc]),
             "result": result}
@@ -206,8 +201,6 @@ def episode_record(controller: str, suite: str, sc) -> dict:
 
 def env_record(env_id: str, mode: str) -> dict:
     """The seeded rollout of ``env_id`` in ``mode`` (or the error making it raised)."""
-    import gymnasium as gym
-
     rec: dict[str, Any] = {"id": env_id, "action_mode": mode}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -238,9 +231,6 @@ def env_record(env_id: str, mode: str) -> dict:
 def controller_records(controllers=None, suites=None) -> Iterator[dict]:
     """The ``controllers.jsonl`` records: every controller of ``CONTROLLERS`` but the
     :data:`ADDED_CONTROLLERS` (or those given) × every suite (or those given)."""
-    from balance_env.benchmark.suites import SUITES
-    from balance_env.controllers import CONTROLLERS
-
     for controller in controllers or [c for c in CONTROLLERS if c not in ADDED_CONTROLLERS]:
         for suite in suites or SUITES:
             for sc in suite_scenarios(suite):
@@ -253,8 +243,6 @@ def added_controller_records() -> Iterator[dict]:
 
 
 def env_records() -> Iterator[dict]:
-    from balance_env.env import ACTION_MODES
-
     for env_id in registered_ids():
         for mode in ACTION_MODES:
             yield env_record(env_id, mode)
@@ -270,10 +258,6 @@ def source_root() -> Path:
     """The repository whose ``balance_env`` is imported; refuses a ``balance_env.agents``
     from another tree (an editable install's finder maps it to its own checkout when
     ``PYTHONPATH`` points at a tree without ``balance_env/agents``)."""
-    import balance_env.agents
-
-    import balance_env
-
     root = Path(balance_env.__file__).resolve().parent.parent
     agents_dir = Path(balance_env.agents.__file__).resolve().parent
     if agents_dir != root / "agents" and agents_dir != root / "balance_env" / "agents":
@@ -328,8 +312,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     root = source_root()
-    import balance_env
-
     print(f"balance_env from {balance_env.__file__} ({commit_of(root)})", flush=True)
     sets = args.only or list(SETS)
     makers = {"controllers": controller_records, "envs": env_records, "agents": agent_records,

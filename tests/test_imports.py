@@ -48,16 +48,7 @@ HEAVY = {
 #: (file relative to the repository, imported module) -> why it is still inside a function:
 #: files other changes own at the time of writing; move the import to the top there, then
 #: delete its entry here.
-PENDING = {
-    ("balance_env/errors.py", "difflib"): "errors.did_you_mean (the did-you-mean change); stdlib, move up",
-    ("balance_env/errors.py", "re"): "errors.did_you_mean (the did-you-mean change); stdlib, move up",
-    ("scripts/headline_table.py", "balance_env.agents.loading"): "headline_table's owner; move up",
-    ("scripts/headline_table.py", "yaml"): "headline_table's owner; move up",
-    ("scripts/bundle_agent.py", "script:plot_training"): "bundle_agent's owner; move up (scripts/ is on sys.path)",
-    **{("scripts/make_golden.py", m): "the golden-episodes helper's script; move up" for m in (
-        "balance_env", "balance_env.agents", "balance_env.benchmark.runner", "balance_env.benchmark.store",
-        "balance_env.benchmark.suites", "balance_env.controllers", "balance_env.env", "gymnasium", "yaml")},
-}
+PENDING: dict[tuple[str, str], str] = {}
 
 
 def _modules() -> dict[str, Path]:
