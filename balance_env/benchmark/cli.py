@@ -40,7 +40,7 @@ With no arguments (``make evaluate``): the standard comparison, every discrimina
 suite (``balance_env.benchmark.suites``: model error with and without pushes, standing
 and walking, oracle and estimated sensing; soft servos; sustained pushes; a tilting
 floor), 40 scenarios each, of open_loop, cog_jacobian, cog_jacobian_robust and
-cog_jacobian_compliant, with a bundled agent in the two push suites
+cog_jacobian_damped, with a bundled agent in the two push suites
 (ppo:stand_residual_ppo, ppo:walk_residual_ppo_600k); every controller
 is compared paired with the reference (``--reference``, default cog_jacobian): Δ fall
 rate with a bootstrap interval and McNemar's exact p.  ``--resume`` continues a folder
@@ -143,10 +143,11 @@ __all__ = [
 DEFAULT_SUITES = ",".join(DISCRIMINATING_SUITES)
 #: The analytic controllers of the standard comparison: open loop, the pure method, ``cog_jacobian_robust``
 #: (the fixes of docs/diagnosis.md §1–5, which the bundled -v2 agents are trained on) and
-#: ``cog_jacobian_compliant`` (robust plus §6's two fixes); the other variants by ``--controllers``.
+#: ``cog_jacobian_damped`` (robust plus §6's two fixes and §7's servo damping, the reporting
+#: draws' best); the other variants (``cog_jacobian_compliant``, ...) by ``--controllers``.
 #: The ``--add-controllers`` token for "every bundled agent of the suite's pattern".
 BUNDLED = "bundled"
-DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust", "cog_jacobian_compliant")
+DEFAULT_ANALYTIC = ("open_loop", "cog_jacobian", "cog_jacobian_robust", "cog_jacobian_damped")
 #: Suites where a bundled agent runs by default (push recovery, what they were trained for), and which:
 #: an agent episode costs 5–10 analytic ones, so the rest are left to ``--controllers``.
 AGENT_SUITES = ("stand-model-push", "walk-model-push")
