@@ -3,7 +3,8 @@
 The reporting runs' pooled numbers are committed as JSON (``scripts/draws_table.py ...
 --json``: reference → suite → controller → falls, n, Δ, its 95 % interval, p, b, c):
 ``docs/reporting_draws.json`` (first claim, commit 94662d6) and
-``docs/reporting_draws_damped.json`` (second claim, commit 4257e3a).  Every number of the
+``docs/reporting_draws_damped.json`` (second claim, commit 4257e3a), and
+``docs/reporting_learned.json`` (the learned layer, docs/learned.md).  Every number of the
 README's results table and of docs/reporting.md's pooled tables is checked against them,
 so a table edited by hand, or left behind when the summaries are regenerated, fails here.
 """
@@ -19,6 +20,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 FIRST = json.loads((ROOT / "docs" / "reporting_draws.json").read_text())
 SECOND = json.loads((ROOT / "docs" / "reporting_draws_damped.json").read_text())
+LEARNED = json.loads((ROOT / "docs" / "reporting_learned.json").read_text())
 _SUP = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
 
 
@@ -85,16 +87,19 @@ def test_readme_headline_deltas_and_p_are_the_summaries():
     assert checked == 6
 
 
-@pytest.mark.parametrize("summary", [FIRST, SECOND], ids=["first claim", "second claim"])
-def test_reporting_tables_are_the_summaries(summary):
-    """docs/reporting.md's pooled tables (``draws_table.py``'s Markdown) against the JSON."""
-    text = (ROOT / "docs" / "reporting.md").read_text()
+@pytest.mark.parametrize("page,summary", [("reporting.md", FIRST), ("reporting.md", SECOND), ("learned.md", LEARNED)],
+                         ids=["first claim", "second claim", "learned layer"])
+def test_reporting_tables_are_the_summaries(page, summary):
+    """docs/reporting.md's and docs/learned.md's pooled tables (``draws_table.py``'s
+    Markdown) against the JSON."""
+    text = (ROOT / "docs" / page).read_text()
     num = r"([+-]\d\.\d{3})"
     cell = re.compile(rf"(\d+)/(\d+)(?:; Δ {num} \[{num}, {num}\], p (\S+) \((\d+):(\d+)\))?")
     checked = 0
     for block in re.split(r"\n#### against ", text)[1:]:
         ref = block.split(" ", 1)[0]
-        header, *lines = [line for line in block.splitlines() if line.startswith("| ")]
+        table = block.split("\n\n", 2)[1]  # the title line, a blank line, then the table
+        header, *lines = [line for line in table.splitlines() if line.startswith("| ")]
         controllers = [c.strip() for c in header.strip().strip("|").split("|")][2:]
         if ref not in summary or set(controllers) - {ref} - set(next(iter(summary[ref].values()))):
             continue  # the other claim's table
@@ -113,4 +118,5 @@ def test_reporting_tables_are_the_summaries(summary):
                 assert float(m[6]) == float(f"{s['p']:.2g}"), (ref, suite, controller, m[6], s["p"])
                 assert (int(m[7]), int(m[8])) == (s["b"], s["c"])
                 checked += 1
-    assert checked >= 2 * 10 * (len(next(iter(summary.values()))["walk-soft-servo"]) - 1)
+    suites = next(iter(summary.values()))
+    assert checked >= len(summary) * len(suites) * (len(suites["walk-soft-servo"]) - 1)
