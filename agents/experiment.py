@@ -212,12 +212,17 @@ class Experiment:
         return self
 
     def close(self) -> None:
+        """Close the envs and the model's logger (its ``progress.csv`` and TensorBoard
+        files stay open otherwise, also when training ended with an error)."""
         for env in (self.venv, self.eval_env):
             if env is not None:
                 try:
                     env.close()
                 except Exception:  # workers already gone after a Ctrl-C
                     pass
+        logger = getattr(getattr(self, "model", None), "_logger", None)
+        if logger is not None:
+            logger.close()
 
     # ------------------------------------------------------------------ learn, save
     def learn(self) -> dict:
