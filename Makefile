@@ -16,10 +16,10 @@ $(PY):
 # The CPU build of torch lies on disk; install it first so pip never pulls a CUDA build.
 # Every extra is installed (rl, zoo, plots, video, ray, dev), so that the tests exercise the
 # agents, rl-zoo3 on the project's hyperparameter files, the plots and evaluate --backend ray.
-$(STAMP): $(PY) pyproject.toml
+$(STAMP): $(PY) pyproject.toml constraints.txt
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -c "import torch" 2>/dev/null || $(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[all,dev]"
+	$(PY) -m pip install -q -c constraints.txt -e ".[all,dev]"
 	touch $(STAMP)
 
 install: $(STAMP)

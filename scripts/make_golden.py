@@ -64,7 +64,7 @@ from balance_env.agents import bundled_agents
 
 import balance_env
 from balance_env.benchmark.runner import run_episode
-from balance_env.benchmark.store import library_versions
+from balance_env.benchmark.store import library_versions, machine_fingerprint
 from balance_env.benchmark.suites import SUITES, make_suite, scenario_hash
 from balance_env.controllers import CONTROLLERS
 from balance_env.env import ACTION_MODES
@@ -156,7 +156,9 @@ def info_record(info: dict) -> dict:
 
 # ---------------------------------------------------------------------- selections
 def versions() -> dict:
-    return library_versions(EXTRA_VERSIONED)
+    """The library versions and the machine's kind (:func:`machine_fingerprint`): floats
+    are bit-identical only where all of them are the header's."""
+    return {**library_versions(EXTRA_VERSIONED), "machine": machine_fingerprint()}
 
 
 def suite_scenarios(suite: str) -> list:

@@ -133,6 +133,28 @@ def code_hash() -> str:
     return h.hexdigest()[:16]
 
 
+def machine_fingerprint() -> str:
+    """The machine's kind, as far as bit-identical floats depend on it: the architecture,
+    the CPU model and a digest of its feature flags (MuJoCo and NumPy pick SIMD paths by
+    them; the same code and libraries gave other last bits on another CPU, 2026-12-22)."""
+    model, flags = "", ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                key = key.strip()
+                if key == "model name" and not model:
+                    model = value.strip()
+                elif key in ("flags", "Features") and not flags:
+                    flags = " ".join(sorted(value.split()))
+                if model and flags:
+                    break
+    except OSError:  # not Linux: the platform's word for the processor
+        model = platform.processor()
+    digest = hashlib.sha256(flags.encode()).hexdigest()[:12] if flags else "no-flags"
+    return f"{platform.machine()} {model} flags:{digest}"
+
+
 def library_versions(extra: Sequence[str] = ()) -> dict[str, str | None]:
     """Python's version and those of :data:`VERSIONED` and ``extra`` (``None``: not installed)."""
     out: dict[str, str | None] = {"python": platform.python_version()}
