@@ -56,11 +56,23 @@ name                              what it is
                                   servos softened with their damping (kv/kp kept) are
                                   not underdamped; without it the soft robots rock onto
                                   a sole edge and spin (docs/diagnosis.md §7)
+``open_loop_step``                the stepping layer (:mod:`balance_env.stepping`) over
+                                  open loop: capture steps alone, the joint pattern from a
+                                  kinematic solve, no COG-Jacobian feedback
+``cog_jacobian_step``             the stepping layer over the pure method
+``cog_jacobian_robust_step``      the stepping layer over ``cog_jacobian_robust``
+``cog_jacobian_damped_step``      the stepping layer over ``cog_jacobian_damped`` ("the
+                                  stepper" of issue 21)
 ================================  ======================================================
+
+The stepping controllers are factories (:data:`STEPPING_CONTROLLERS`), not
+``BalancerConfig`` entries of :data:`CONTROLLERS`; their options are
+:class:`balance_env.stepping.StepConfig`'s fields.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import inspect
 from collections.abc import Callable
@@ -77,7 +89,7 @@ from .registries import Registry
 from .robot import RobotSpec
 from .sensors import Measurement
 
-__all__ = ["CONTROLLERS", "Controller", "ControllerFactory", "OpenLoop", "OffsetFilter", "make_controller",
+__all__ = ["CONTROLLERS", "STEPPING_CONTROLLERS", "Controller", "ControllerFactory", "OpenLoop", "OffsetFilter", "make_controller",
            "controller_config", "register_controller", "unregister_controller", "controller_names",
            "RESERVED_CONTROLLER_NAMES"]
 
@@ -125,6 +137,33 @@ CONTROLLERS: dict[str, BalancerConfig | None] = {
                                           zmp_correction=1.0, zmp_correction_limit=0.02, tracking_filter=0.25,
                                           tracking_tolerance=0.002, servo_damping=0.012),
 }
+
+
+def _stepper(base: str) -> ControllerFactory:
+    """The factory of the stepping layer (:class:`balance_env.stepping.Stepper`) over the
+    named controller ``base``; its options are :class:`~balance_env.stepping.StepConfig`'s
+    fields."""
+
+    def factory(spec: RobotSpec, **options: Any) -> Controller:
+        from .stepping import StepConfig, Stepper  # (stepping imports this module)
+
+        fields = [f.name for f in dataclasses.fields(StepConfig)]
+        unknown = sorted(set(options) - set(fields))
+        if unknown:
+            raise BalanceEnvValueError(f"bad stepping option(s) {unknown}; options are {fields}")
+        return Stepper(make_controller(base, spec), spec, StepConfig(**options), kinematic=base == "open_loop")
+
+    factory.__name__ = factory.__qualname__ = f"{base}_step"
+    factory.base = base
+    return factory
+
+
+#: The stepping layer over four controllers (:mod:`balance_env.stepping`): name -> factory.
+#: ``open_loop_step`` is the step alone, without the COG-Jacobian modification;
+#: ``cog_jacobian_damped_step`` is "the stepper" of issue 21 (over the best analytic controller).
+STEPPING_CONTROLLERS: dict[str, ControllerFactory] = {
+    f"{base}_step": _stepper(base) for base in ("open_loop", "cog_jacobian", "cog_jacobian_robust",
+                                                "cog_jacobian_damped")}
 
 
 class OpenLoop:
@@ -183,7 +222,7 @@ class OffsetFilter:
 RESERVED_CONTROLLER_NAMES = ("joint_residual",)
 
 _REGISTRY: Registry[BalancerConfig | ControllerFactory | None] = Registry(
-    "controller", CONTROLLERS, reserved=RESERVED_CONTROLLER_NAMES)
+    "controller", collections.ChainMap(STEPPING_CONTROLLERS, CONTROLLERS), reserved=RESERVED_CONTROLLER_NAMES)
 
 
 def register_controller(name: str, factory: BalancerConfig | ControllerFactory) -> None:

@@ -43,7 +43,7 @@ import numpy as np
 from ._jit import njit
 from .constants import G, tick_or
 from .errors import BalanceEnvValueError
-from .support import ConvexPolygon, clamp_to_polygon
+from .support import ConvexPolygon, clamp_to_polygon_v0
 
 __all__ = ["PendulumGains", "Phase1Output", "ReferentialCOG"]
 
@@ -195,9 +195,9 @@ class ReferentialCOG:
                 raise BalanceEnvValueError("the clamped phase 1 (clamp=True) needs the support polygon; "
                                            "got polygon=None")
             if isinstance(polygon, ConvexPolygon):
-                zc = polygon.clamp(zmp_ref[:2], self.zmp_margin)
+                zc = polygon.clamp_v0(zmp_ref[:2], self.zmp_margin)
             else:
-                zc = clamp_to_polygon(polygon, zmp_ref[:2], self.zmp_margin)
+                zc = clamp_to_polygon_v0(polygon, zmp_ref[:2], self.zmp_margin)
             if zc[0] != zmp_ref[0] or zc[1] != zmp_ref[1]:
                 zmp_ref[:2] = zc
                 clamped = True

@@ -25,6 +25,8 @@ __all__ = [
     "support_polygon",
     "inside",
     "clamp_to_polygon",
+    "clamp_to_polygon_v0",
+    "shrink_polygon",
     "edge_margin",
     "support_margin",
     "ray_distance",
@@ -163,6 +165,12 @@ class ConvexPolygon:
             return np.asarray(p, dtype=float)[:2].copy()
         return clamp_to_polygon(self.vertices, p, margin)
 
+    def clamp_v0(self, p, margin: float = 0.0) -> np.ndarray:
+        """:meth:`clamp` by :func:`clamp_to_polygon_v0` (the clamped phase 1's)."""
+        if self.margin(p) >= margin:
+            return np.asarray(p, dtype=float)[:2].copy()
+        return clamp_to_polygon_v0(self.vertices, p, margin)
+
 
 def edge_margin(poly: np.ndarray, p: np.ndarray) -> float:
     """Signed distance from ``p`` to the polygon's boundary: positive inside."""
@@ -175,8 +183,14 @@ def inside(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> bool:
     return edge_margin(poly, p) >= margin
 
 
-def clamp_to_polygon(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """The point of the polygon, shrunk by ``margin``, nearest to ``p`` (x, y)."""
+def clamp_to_polygon_v0(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """The clamp the clamped phase 1 (``cog_jacobian_clamped``, ``_guarded``) has used since
+    it was written, kept so that their recorded results stand: like :func:`clamp_to_polygon`,
+    except that with ``margin > 0`` a point beyond a *corner* of the shrunk polygon comes
+    back unclamped (the nearest points of the moved edges are tested against the other
+    moved edges, which a point past a corner never passes).  Found 2026-12-22; fixing it
+    for phase 1 changes ``cog_jacobian_clamped``'s golden episodes (one of its 24 differs),
+    a deliberate change left for when its results are regenerated (docs/stepping.md)."""
     p = np.asarray(p, dtype=float)[:2]
     a, b, n = _edges(poly)
     shrunk_a = a - margin * n
@@ -185,8 +199,6 @@ def clamp_to_polygon(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> np
         return p.copy()
     best, best_d = p, np.inf
     for k in range(len(poly)):
-        # nearest point of each shrunk edge; the shrunk polygon is convex, so the
-        # nearest point on the boundary that satisfies all half-planes is the answer
         d = shrunk_b[k] - shrunk_a[k]
         t = np.clip(np.dot(p - shrunk_a[k], d) / max(np.dot(d, d), 1e-18), 0.0, 1.0)
         q = shrunk_a[k] + t * d
@@ -194,6 +206,64 @@ def clamp_to_polygon(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> np
             dist = np.linalg.norm(q - p)
             if dist < best_d:
                 best, best_d = q, dist
+    return np.array(best)
+
+
+def shrink_polygon(poly: np.ndarray, margin: float) -> np.ndarray:
+    """The convex polygon ``poly`` (CCW) with every edge moved inwards by ``margin`` (m):
+    its vertices are where consecutive moved edges meet (collinear neighbours keep their
+    vertex, moved along the normal); (0, 2) if nothing is left."""
+    poly = np.asarray(poly, dtype=float)
+    if margin <= 0.0:
+        return poly.copy()
+    a, _, n = _edges(poly)
+    c = np.einsum("ij,ij->i", a, n) - margin  # moved edge k: n_k · x = c_k
+    out = []
+    for k in range(len(poly)):
+        i = k - 1  # vertex k joins edge k-1 and edge k
+        det = n[i, 0] * n[k, 1] - n[i, 1] * n[k, 0]
+        if abs(det) < 1e-12:
+            out.append(poly[k] - margin * n[k])
+        else:
+            out.append(np.array([(c[i] * n[k, 1] - c[k] * n[i, 1]) / det, (n[i, 0] * c[k] - n[k, 0] * c[i]) / det]))
+    pts = np.array(out)
+    keep = [q for q in pts if np.min(c - n @ q) >= -1e-9]
+    return convex_hull(np.array(keep)) if keep else np.zeros((0, 2))
+
+
+def clamp_to_polygon(poly: np.ndarray, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """The point of the polygon, shrunk by ``margin``, nearest to ``p`` (x, y).
+
+    The polygon is shrunk first (:func:`shrink_polygon`), so a point beyond a corner
+    comes back to the shrunk corner (:func:`clamp_to_polygon_v0`, the clamped phase 1's,
+    returns it unclamped)."""
+    p = np.asarray(p, dtype=float)[:2]
+    a, b, n = _edges(poly)
+    if np.min(np.einsum("ij,ij->i", a - margin * n - p, n)) >= 0.0:
+        return p.copy()
+    if margin > 0.0:
+        poly = shrink_polygon(poly, margin)
+        if len(poly) == 0:
+            return np.asarray(np.mean(np.asarray(a), axis=0), dtype=float)
+        if len(poly) < 3:
+            return _nearest_on_segments(poly, p)
+        a, b, n = _edges(poly)
+    return _nearest_on_segments(poly, p, a, b)
+
+
+def _nearest_on_segments(poly: np.ndarray, p: np.ndarray, a: np.ndarray | None = None,
+                         b: np.ndarray | None = None) -> np.ndarray:
+    """The nearest point to ``p`` on the boundary of ``poly`` (its edges ``a[k] -> b[k]``)."""
+    if a is None:
+        a, b = poly, np.roll(poly, -1, axis=0)
+    best, best_d = p, np.inf
+    for k in range(len(a)):
+        d = b[k] - a[k]
+        t = np.clip(np.dot(p - a[k], d) / max(np.dot(d, d), 1e-18), 0.0, 1.0)
+        q = a[k] + t * d
+        dist = float(np.hypot(*(q - p)))
+        if dist < best_d:
+            best, best_d = q, dist
     return np.array(best)
 
 
