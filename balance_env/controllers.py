@@ -89,7 +89,8 @@ from .registries import Registry
 from .robot import RobotSpec
 from .sensors import Measurement
 
-__all__ = ["CONTROLLERS", "STEPPING_CONTROLLERS", "Controller", "ControllerFactory", "OpenLoop", "OffsetFilter", "make_controller",
+__all__ = ["CONTROLLERS", "STEPPING_CONTROLLERS",
+           "Controller", "ControllerFactory", "OpenLoop", "OffsetFilter", "make_controller",
            "controller_config", "register_controller", "unregister_controller", "controller_names",
            "RESERVED_CONTROLLER_NAMES"]
 

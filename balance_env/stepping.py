@@ -95,6 +95,12 @@ class StepConfig:
         trigger_margin: step when the capture point is this far outside the planted
             feet's support polygon (m).  0 steps as soon as the LIPM says the feet
             cannot hold it; the statue holds a little more by tipping (1.26× forward).
+        trigger_scale: the polygon is first scaled by this about the middle of the feet: the
+            locked-joint statue holds pushes 1.26–1.39× the LIPM's no-step bound by tipping on
+            a sole edge (docs/capturability.md), and a step where the statue stands is a risk
+            taken for nothing; but a step started late is short (default 1.15, measured on
+            development grids between 1.1 and 1.18 with the same outcome; 1.26 loses the
+            1.1× backward pushes, 1.0 steps and falls where the statue stands on the diagonals).
         cop_inset: the stance sole's centre of pressure assumed this far inside its
             edge in the prediction (m).
         landing_offset: the landing spot this far behind the predicted capture point,
@@ -110,6 +116,8 @@ class StepConfig:
             that counts as touch-down after half of the swing.
         settle_time: the COG reference's move to the middle of the new feet (s).
         min_double_support: the least time on both feet before another step (s).
+        loaded_fraction: a foot whose sole carries more than this fraction of the measured
+            normal force does not swing (the push has put the robot on it).
         max_steps: the most steps taken in one episode.
         tilt_adapt: the swing target seen from the measured stance sole (see the module).
         settle_reference: the COG reference after a touch-down, moving on the settle's
@@ -127,6 +135,7 @@ class StepConfig:
     swing_time: float = 0.22
     swing_height: float = 0.015
     trigger_margin: float = 0.0
+    trigger_scale: float = 1.15
     cop_inset: float = 0.01
     landing_offset: float = 0.02
     capture_tolerance: float = 0.0
@@ -136,6 +145,7 @@ class StepConfig:
     touchdown_force: float = 0.25
     settle_time: float = 0.6
     min_double_support: float = 0.05
+    loaded_fraction: float = 0.8
     max_steps: int = 4
     tilt_adapt: bool = True
     settle_reference: str = "hold"
@@ -145,9 +155,10 @@ class StepConfig:
         for name, lo, lo_open in (("swing_time", 0.0, True), ("swing_height", 0.0, False), ("cop_inset", 0.0, False),
                                   ("reach_margin", 0.0, False), ("foot_clearance", 0.0, False),
                                   ("touchdown_force", 0.0, True), ("settle_time", 0.0, True),
-                                  ("min_double_support", 0.0, False)):
+                                  ("min_double_support", 0.0, False), ("loaded_fraction", 0.5, False)):
             real(getattr(self, name), name, lo=lo, lo_open=lo_open)
         real(self.trigger_margin, "trigger_margin")
+        real(self.trigger_scale, "trigger_scale", lo=1.0)
         real(self.landing_offset, "landing_offset")
         real(self.capture_tolerance, "capture_tolerance")
         real(self.freeze, "freeze", lo=0.0, hi=1.0)
@@ -282,6 +293,7 @@ class Stepper:
         self.phase = "idle"
         self.steps = 0
         self._now_t = 0.0
+        self._force = np.zeros(2)
         self._swing: _Swing | None = None
         self._landing = np.full(2, np.nan)
         self._landing_yaw = 0.0
@@ -320,10 +332,12 @@ class Stepper:
         w = self._omega
         cv = meas.com_vel
         self._xi = np.array([meas.com[0] + cv[0] / w, meas.com[1] + cv[1] / w])
+        self._force = meas.sole_force
         if self.phase == "idle":
             choice = None
             if self._may_step(now, nxt) and self._outside(now.feet.pos, now.feet.rot):
-                self._feet_pos, self._feet_rot = np.array(now.feet.pos, dtype=float), np.array(now.feet.rot, dtype=float)
+                self._feet_pos = np.array(now.feet.pos, dtype=float)
+                self._feet_rot = np.array(now.feet.rot, dtype=float)
                 choice = self._choose(step_offset)
             if choice is not None:
                 self._take_over(now)
@@ -350,8 +364,11 @@ class Stepper:
                 and (now.feet.pos is nxt.feet.pos or np.array_equal(now.feet.pos, nxt.feet.pos)))
 
     def _outside(self, pos: np.ndarray, rot: np.ndarray) -> bool:
+        """The capture point outside the feet's polygon scaled by ``trigger_scale`` about
+        its centre, by more than ``trigger_margin``."""
         poly = convex_hull(np.vstack([sole_corners(pos[k], rot[k], self._half[k]) for k in (0, 1)]))
-        return edge_margin(poly, self._xi) < -self.config.trigger_margin
+        c = 0.5 * (pos[0, :2] + pos[1, :2])
+        return edge_margin(poly, c + (self._xi - c) / self.config.trigger_scale) < -self.config.trigger_margin
 
     def _take_over(self, now: PatternSample) -> None:
         self._base_sample = now
@@ -395,11 +412,15 @@ class Stepper:
         lies deepest inside the feet after touch-down; ``None`` if neither is predicted
         to hold it (within ``capture_tolerance``): then standing is the better bet."""
         best = None
+        f = self._force
+        total = f[0] + f[1]
         for stance in (0, 1):
+            if total > 0.0 and f[1 - stance] > self.config.loaded_fraction * total:
+                continue  # that foot carries the robot: it cannot swing
             spot, margin = self._plan(stance, offset)
             if best is None or margin > best[1] + 1e-9:
                 best = (stance, margin, spot)
-        if best[1] < -self.config.capture_tolerance:
+        if best is None or best[1] < -self.config.capture_tolerance:
             return None
         return best[0], best[2]
 

@@ -72,12 +72,14 @@ def run(job) -> tuple[bool, int]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--controllers", default="cog_jacobian,cog_jacobian_damped,cog_jacobian_damped_step")
-    ap.add_argument("--directions", default="0,45,90,135,180,225,270,315", help="degrees (statue levels exist for these)")
+    ap.add_argument("--directions", default="0,45,90,135,180,225,270,315",
+                    help="degrees (statue levels exist for these)")
     ap.add_argument("--factors", default=",".join(map(str, FACTORS)), help="levels, times the statue's critical push")
     ap.add_argument("--episodes", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE", help="StepConfig overrides (the _step controllers)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="StepConfig overrides (the _step controllers)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     names = a.controllers.split(",")
@@ -103,7 +105,7 @@ def main(argv=None) -> int:
     i = 0
     for name in names:
         rows = {}
-        for di, d in enumerate(degs):
+        for d in degs:
             falls, steps = [], []
             for _fi in range(len(facs)):
                 cell = out[i:i + a.episodes]
@@ -118,12 +120,14 @@ def main(argv=None) -> int:
         results[name] = rows
         print(f"\n{name}   levels: {' '.join(f'{f:4.2f}' for f in facs)}")
         for d, row in rows.items():
-            crit = "–" if row["critical_factor"] is None else f"{row['critical_factor']:.2f}× ({row['critical_Ns']:.2f} N·s)"
+            crit = ("–" if row["critical_factor"] is None
+                    else f"{row['critical_factor']:.2f}× ({row['critical_Ns']:.2f} N·s)")
             print(f"  {d:5.0f}°  " + " ".join(f"{n:4d}" for n in row["falls"]) + f"   critical {crit}")
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"factors": facs, "episodes": a.episodes, "seed": a.seed, "options": options,
-                       "results": {n: {str(d): r for d, r in rows.items()} for n, rows in results.items()}}, f, indent=1)
+                       "results": {n: {str(d): r for d, r in rows.items()} for n, rows in results.items()}},
+                      f, indent=1)
     return 0
 
 

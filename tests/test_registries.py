@@ -9,6 +9,7 @@ into other tests.  The built-in suites keep their frozen seed ids and their draw
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import re
@@ -186,13 +187,14 @@ def lean_policy():
 FROZEN_IDS = {"stand-levels": 0, "stand-random": 1, "walk-levels": 2, "walk-random": 3, "walk-mismatch": 4,
               "envelope": 5, "stand-model-push": 6, "walk-model-push": 7, "stand-model-error": 8,
               "stand-model-error-oracle": 8, "walk-model-error": 10, "walk-model-error-oracle": 10,
-              "stand-soft-servo": 12, "walk-soft-servo": 13, "stand-sustained": 14, "stand-slope": 15}
+              "stand-soft-servo": 12, "walk-soft-servo": 13, "stand-sustained": 14, "stand-slope": 15,
+              "stand-step-push": 16, "stand-step-repeated": 18}
 
 
 def test_the_built_in_suites_keep_their_ids_and_tables():
     assert {n: s.id for n, s in BUILTIN_SUITES.items()} == FROZEN_IDS
     assert SUITES == tuple(FROZEN_IDS) and suite_names()[:len(SUITES)] == SUITES
-    assert DISCRIMINATING_SUITES == SUITES[6:] and all(get_suite(s).discriminating for s in DISCRIMINATING_SUITES)
+    assert DISCRIMINATING_SUITES == SUITES[6:16] and all(get_suite(s).discriminating for s in DISCRIMINATING_SUITES)
     assert LEVEL_UNITS["stand-sustained"] == "N" and level_unit("stand-slope") == "°"
     assert level_unit("envelope") == "N·s" and level_unit("walk-mismatch") == ""
     assert get_suite("stand-model-error-oracle").shares_draws_with == "stand-model-error"
@@ -211,12 +213,32 @@ def test_the_built_in_suites_keep_their_ids_and_tables():
     ("walk-model-error-oracle", 3, 100, "1bba0d5dfbae0df1"),
     ("stand-slope", 1, 101, "27658c8e3e4c5ff5"),
     ("walk-mismatch", 3, 7, "b0418b5359b2f474"),
-    ("envelope", 1, 0, "076558a19412f6e1"),
 ])
 def test_the_built_in_draws_are_unchanged(suite, episodes, seed, digest):
     """The scenario hashes (first 16 hex digits) the suites had before they became records
     (at 9c0fe06; every suite × seeds 0, 1, 2, 7, 100, 101, 102 was compared then)."""
     assert scenario_hash(make_suite(suite, episodes, seed))[:16] == digest
+
+
+def _rounded_digest(scenarios) -> str:
+    """A scenario list's digest with every float to 10 significant digits."""
+    def r(v):
+        if isinstance(v, float):
+            return float(f"{v:.10g}")
+        if isinstance(v, dict):
+            return {k: r(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [r(x) for x in v]
+        return v
+    return hashlib.sha256(json.dumps([r(sc.as_dict()) for sc in scenarios], sort_keys=True).encode()).hexdigest()[:16]
+
+
+def test_the_envelope_draw_is_unchanged():
+    """The envelope's exact hash (``076558a19412f6e1`` at 9c0fe06) holds on the machine the
+    suites were written on only: its walking pushes carry the walk pattern's ``J_cap``, whose
+    last bits differ on another CPU (2026-12-22, AMD EPYC; docs/golden.md).  Its scenarios to
+    10 significant digits are the same everywhere (digest taken at 6f2b42a)."""
+    assert _rounded_digest(make_suite("envelope", 1, 0)) == "3fda49a202697de9"
 
 
 # ---------------------------------------------------------------------- robots

@@ -11,6 +11,7 @@ from balance_env.benchmark.suites import (
     DISCRIMINATING_SUITES,
     MODEL_PUSH_STAND_LEVELS,
     SLOPE_LEVELS,
+    STEPPING_SUITES,
     SUITES,
     SUSTAINED_LEVELS,
     TRUNK_COM_SHIFT,
@@ -37,7 +38,7 @@ def test_suite_is_deterministic_and_round_trips(name):
 
 def test_first_release_suites_keep_their_scenario_form():
     for name in SUITES:
-        if name in DISCRIMINATING_SUITES or name.startswith("walk") or name == "envelope":
+        if name in DISCRIMINATING_SUITES or name.startswith("walk") or name == "envelope" or name in STEPPING_SUITES:
             continue
         assert all("world" not in sc.as_dict() for sc in make_suite(name, 1))
 

@@ -128,6 +128,8 @@ from .suites import (
     BUILTIN_SUITES,
     DISCRIMINATING_SUITES,
     DRAW_SPLITS,
+    STEP_SUITE_CONTROLLERS,
+    STEPPING_SUITES,
     Scenario,
     get_suite,
     make_suite,
@@ -170,6 +172,8 @@ def default_controllers(suite: str, robot: str | None = None) -> list[str]:
     bundled), and every bundled agent of the pattern in the suites outside
     :data:`~balance_env.benchmark.suites.DISCRIMINATING_SUITES` (stand-levels, walk-levels, ...).
     On a robot other than the default (``robot``), no agent: the bundled ones act on HOAP-1."""
+    if suite in STEPPING_SUITES:
+        return list(STEP_SUITE_CONTROLLERS)
     out = list(DEFAULT_ANALYTIC)
     if robot is not None and robot_name(robot) != DEFAULT_ROBOT:
         return out if get_suite(suite).discriminating else out[:2]

@@ -122,7 +122,9 @@ def legend(suite: str, folder: Path | str | None = None, plots: bool = True) -> 
     else:
         unit = {"× J_cap": "multiples of J_cap, the capture impulse of the push's direction",
                 "N·s": "push impulse in N·s", "N": "force of a push lasting 0.2–1 s, in N",
-                "°": "final floor tilt in degrees"}.get(level_unit(suite), "no levels")
+                "°": "final floor tilt in degrees",
+                "× statue": "multiples of the locked-joint statue's critical push in the push's "
+                            "direction"}.get(level_unit(suite), "no levels")
         text = (f"Cells: fall rate [95 % Wilson interval] (n = episodes), over all episodes and per push level "
                 f"({unit}). Δ: the paired fall-rate difference with the reference controller on the same "
                 "scenarios (positive: falls more often), with its paired bootstrap 95 % interval (10,000 "

@@ -94,14 +94,17 @@ from ..patterns import PATTERNS, named_pattern
 from ..pushes import make_push
 from ..registries import Registry, RegistryError
 from ..robot import DEFAULT_ROBOT, RobotSpec, get_robot, robot_name
-from ..world import REALISTIC_WORLD, WorldConfig
+from ..support import capture_impulse, support_polygon
+from ..world import HOAP_JOINT_SPEED_LIMIT, REALISTIC_WORLD, WorldConfig
 
 __all__ = [
     "SUITES", "STAND_LEVELS", "WALK_LEVELS", "ENVELOPE_DIRECTIONS", "MODEL_ERROR", "MODEL_PUSH_STAND_LEVELS",
     "MODEL_PUSH_WALK_LEVELS", "TRUNK_COM_SHIFT", "model_error_world", "SOFT_STAND_LEVELS", "SUSTAINED_LEVELS",
     "SLOPE_LEVELS", "LEVEL_UNITS", "SUITE_WORLD", "DEVELOPMENT_DRAWS", "REPORTING_DRAWS", "DRAW_SPLITS",
     "DISCRIMINATING_SUITES", "Scenario", "make_suite", "scenario_hash", "level_unit", "Suite", "SuiteBuilder",
-    "BUILTIN_SUITES", "SuiteIdError", "register_suite", "unregister_suite", "suite_names", "get_suite",
+    "BUILTIN_SUITES", "SuiteIdError", "STEP_WORLD", "STEP_STAND_LEVELS", "STEP_DIRECTIONS", "STATUE_LEVELS",
+    "STATUE_FACTOR", "statue_level", "STEPPING_SUITES", "STEP_SUITE_CONTROLLERS",
+    "register_suite", "unregister_suite", "suite_names", "get_suite",
 ]
 
 STAND_LEVELS = (0.5, 0.75, 1.0, 1.25, 1.5)
@@ -219,14 +222,15 @@ def _world(spec: RobotSpec, config: dict, rng: np.random.Generator) -> dict:
     return WorldConfig.coerce(config).draw(spec, rng).as_dict()
 
 
-def model_error_world(spec: RobotSpec, rng: np.random.Generator, oracle: bool = False) -> dict:
+def model_error_world(spec: RobotSpec, rng: np.random.Generator, oracle: bool = False,
+                      base: Mapping | None = None) -> dict:
     """One model-error world (a WorldSample dict) on :data:`SUITE_WORLD`: the trunk COM
     shifted :data:`TRUNK_COM_SHIFT` in a uniform horizontal direction (drawn first), then
     :data:`MODEL_ERROR` drawn by :meth:`balance_env.world.WorldConfig.draw`; ``oracle``
     senses the true state instead of the nominal-model estimate."""
     phi = float(rng.uniform(0.0, 2 * np.pi))
     shift = [TRUNK_COM_SHIFT * float(np.cos(phi)), TRUNK_COM_SHIFT * float(np.sin(phi)), 0.0]
-    config = {**SUITE_WORLD, **MODEL_ERROR, **({"sensing": _ORACLE} if oracle else {})}
+    config = {**(SUITE_WORLD if base is None else base), **MODEL_ERROR, **({"sensing": _ORACLE} if oracle else {})}
     return WorldConfig.coerce(config).draw(spec, rng, trunk_com_offset=shift).as_dict()
 
 
@@ -349,6 +353,73 @@ def _envelope(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generato
     return out
 
 
+#: The stepping suites' world (issue 21): the discriminating suites' realistic world with the
+#: servos' speed limit on (5 rad/s), where a capture step's fast swing is what it binds.
+STEP_WORLD = {**SUITE_WORLD, "joint_speed_limit": HOAP_JOINT_SPEED_LIMIT}
+#: ``stand-step-push``'s levels: multiples of the statue's critical push in the push's direction.
+STEP_STAND_LEVELS = (1.0, 1.25, 1.5, 1.75, 2.0)
+#: The push directions of the stepping suites (8, every 45°, 0 = forward).
+STEP_DIRECTIONS = 8
+#: The locked-joint statue's critical standing push per direction (N·s, HOAP-1), frozen: the
+#: standing envelope's ``open_loop`` row of docs/results.md (bisection to 0.05 N·s), the same
+#: numbers as :data:`balance_env.capturability.HOAP1_STATUE_LEVELS`.
+STATUE_LEVELS = {0: 2.45, 1: 3.49, 2: 3.76, 3: 3.84, 4: 2.45, 5: 3.84, 6: 3.76, 7: 3.49}
+#: Another robot's statue level: its capture impulse ``J_cap`` per direction times this (HOAP-1's
+#: statue over ``J_cap``, 1.26–1.39 by direction; the fore–aft value).
+STATUE_FACTOR = 1.26
+
+
+def statue_level(spec: RobotSpec, k: int) -> float:
+    """The statue's critical standing push (N·s) in direction ``k`` of :data:`STEP_DIRECTIONS`:
+    HOAP-1's measured level, for another robot ``STATUE_FACTOR × J_cap``."""
+    if robot_name(spec) == "hoap1":
+        return STATUE_LEVELS[k]
+    p = named_pattern(spec, "stand").sample(0)
+    poly = support_polygon(p.feet.pos, p.feet.rot, spec.sole_half_extents, p.contact)
+    a = 2 * np.pi * k / STEP_DIRECTIONS
+    j = capture_impulse(poly, np.asarray(p.com), np.array([np.cos(a), np.sin(a)]), spec.total_mass,
+                        float(p.com[2] - p.zmp[2]))
+    return round(STATUE_FACTOR * float(j), 3)
+
+
+def _step_world(spec: RobotSpec, rng: np.random.Generator, model_error: bool) -> dict:
+    return model_error_world(spec, rng, base=STEP_WORLD) if model_error else _world(spec, STEP_WORLD, rng)
+
+
+def _stand_step(name: str, episodes: int, spec: RobotSpec, rng: np.random.Generator) -> list[Scenario]:
+    """``stand-step-push``: per level, ``episodes`` scenarios going round the 8 directions
+    (scenario k of a level pushes towards direction k mod 8), the first 8 of each round of 16
+    on the nominal robot, the next 8 on the model-error family; one trunk push of 50–100 ms
+    at U[1, 2] s of ``level × statue_level``; 5 s.  ``stand-step-repeated``: 2–4 pushes
+    0.5–1.5 s apart, each U[1.0, 1.5] × the statue's level towards a uniform one of the 8
+    directions, the first at U[1, 2] s; the run ends 2.5 s after the last; nominal and
+    model-error robots alternate."""
+    out: list[Scenario] = []
+    stand = named_pattern(spec, "stand")
+    levels = [statue_level(spec, k) for k in range(STEP_DIRECTIONS)]
+    if name == "stand-step-push":
+        for level in STEP_STAND_LEVELS:
+            for k in range(episodes):
+                d = k % STEP_DIRECTIONS
+                world = _step_world(spec, rng, model_error=(k // STEP_DIRECTIONS) % 2 == 1)
+                t, dur = float(rng.uniform(1.0, 2.0)), round(float(rng.uniform(0.05, 0.1)), 3)
+                push = _push_dict(spec, stand, t, level * levels[d], 2 * np.pi * d / STEP_DIRECTIONS, "Ns", dur)
+                out.append(Scenario(name, len(out), "stand", 5.0, (push,), level, world=world))
+        return out
+    for k in range(episodes):  # stand-step-repeated
+        world = _step_world(spec, rng, model_error=k % 2 == 1)
+        n = int(rng.integers(2, 5))
+        t, pushes = float(rng.uniform(1.0, 2.0)), []
+        for _ in range(n):
+            d = int(rng.integers(STEP_DIRECTIONS))
+            factor, dur = float(rng.uniform(1.0, 1.5)), round(float(rng.uniform(0.05, 0.1)), 3)
+            pushes.append(_push_dict(spec, stand, t, factor * levels[d], 2 * np.pi * d / STEP_DIRECTIONS, "Ns", dur))
+            t += dur + float(rng.uniform(0.5, 1.5))
+        end = pushes[-1]["start"] + pushes[-1]["duration"] + 2.5
+        out.append(Scenario(name, len(out), "stand", round(end, 3), tuple(pushes), None, world=world))
+    return out
+
+
 #: ``builder(name, episodes, spec, rng) -> [Scenario]``: a suite's scenario list, ``episodes``
 #: per level (or in all), for robot ``spec``, drawn from ``rng`` alone; scenario ``k`` has
 #: ``suite=name`` and ``index=k``.
@@ -408,7 +479,15 @@ BUILTIN_SUITES: dict[str, Suite] = {s.name: s for s in (
     Suite("walk-soft-servo", 13, "walk", _discriminating, "", 40, True),
     Suite("stand-sustained", 14, "stand", _discriminating, "N", 8, True),
     Suite("stand-slope", 15, "stand", _discriminating, "°", 10, True),
+    # the stepping suites (issue 21): the speed-limited realistic world, beyond the statue (id 17 is kept
+    # for walk-step-push)
+    Suite("stand-step-push", 16, "stand", _stand_step, "× statue", 16),
+    Suite("stand-step-repeated", 18, "stand", _stand_step, "", 40),
 )}
+#: The stepping suites (not in the standard comparison: their controllers are :data:`STEP_SUITE_CONTROLLERS`).
+STEPPING_SUITES = ("stand-step-push", "stand-step-repeated")
+#: What the stepping suites run by default: open loop, the pure method, the stepper's base and the stepper.
+STEP_SUITE_CONTROLLERS = ("open_loop", "cog_jacobian", "cog_jacobian_damped", "cog_jacobian_damped_step")
 #: The built-in suites' names (:func:`suite_names`: with the registered ones).
 SUITES = tuple(BUILTIN_SUITES)
 #: The suites of the standard comparison.
