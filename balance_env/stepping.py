@@ -70,7 +70,7 @@ from .pattern import FootTargets, PatternSample
 from .phase2 import WholeBodySolver
 from .robot_spec import RobotSpec
 from .sensors import Measurement
-from .support import clamp_to_polygon, convex_hull, edge_margin, sole_corners
+from .support import ConvexPolygon, clamp_to_polygon, convex_hull, edge_margin, shrink_polygon, sole_corners
 
 __all__ = ["StepConfig", "StepState", "StepRecord", "Stepper", "reach_regions", "STEP_PHASES"]
 
@@ -119,6 +119,8 @@ class StepConfig:
         loaded_fraction: a foot whose sole carries more than this fraction of the measured
             normal force does not swing (the push has put the robot on it).
         max_steps: the most steps taken in one episode.
+        replan_period: the landing spot is re-planned every this many ticks of the swing
+            (5: at 200 Hz; a tick's re-plan costs about as much as the balancer's tick).
         tilt_adapt: the swing target seen from the measured stance sole (see the module).
         settle_reference: the COG reference after a touch-down, moving on the settle's
             smooth-step to the middle of the feet from: ``hold`` (default) the reference
@@ -147,6 +149,7 @@ class StepConfig:
     min_double_support: float = 0.05
     loaded_fraction: float = 0.8
     max_steps: int = 4
+    replan_period: int = 5
     tilt_adapt: bool = True
     settle_reference: str = "hold"
     touchdown_frame: str = "stance"
@@ -168,6 +171,9 @@ class StepConfig:
                                            f"got {getattr(self, name)!r}")
         if not (isinstance(self.max_steps, int) and not isinstance(self.max_steps, bool) and self.max_steps >= 0):
             raise BalanceEnvValueError(f"max_steps must be a non-negative integer, got {self.max_steps!r}")
+        if not (isinstance(self.replan_period, int) and not isinstance(self.replan_period, bool)
+                and self.replan_period >= 1):
+            raise BalanceEnvValueError(f"replan_period must be a positive number of ticks, got {self.replan_period!r}")
         return self
 
 
@@ -210,6 +216,12 @@ def reach_regions(spec: RobotSpec) -> dict[str, StepLimits]:
     out = {side: step_limits(spec, side) for side in _SIDES}
     _REACH_CACHE[spec] = out
     return out
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """``a`` and ``b`` are the same memory (two views of one pattern row, say)."""
+    return a is b or (a.__array_interface__["data"][0] == b.__array_interface__["data"][0]
+                      and a.shape == b.shape and a.strides == b.strides)
 
 
 def _min_jerk(s: float) -> float:
@@ -282,7 +294,7 @@ class Stepper:
             # shrink the region, and keep the soles apart by the clearance (beyond the IK's no-overlap limit)
             sign = 1.0 if side == "right" else -1.0  # the other foot lies at +y of a right stance
             inward = (lim.nominal[1] * sign - lim.inward_limit + cfg.foot_clearance) * sign
-            self._reach[k] = (poly, inward, sign)
+            self._reach[k] = (shrink_polygon(poly, cfg.reach_margin), inward, sign)
         self._half = np.asarray(spec.sole_half_extents, dtype=float)
         self._weight = spec.total_mass * G
         self._solver = WholeBodySolver(spec) if self.kinematic else None
@@ -294,6 +306,9 @@ class Stepper:
         self.steps = 0
         self._now_t = 0.0
         self._force = np.zeros(2)
+        self._trigger_key = None
+        self._ticks = 0
+        self._memo = None
         self._swing: _Swing | None = None
         self._landing = np.full(2, np.nan)
         self._landing_yaw = 0.0
@@ -314,7 +329,8 @@ class Stepper:
         ttd = 0.0
         if self.phase == "swing":
             ttd = max(self._swing.t0 + self.config.swing_time - self._now_t, 0.0)
-        return StepState(self.phase, self._xi.copy(), self._landing.copy(), ttd,
+        # (ξ and the landing spot are fresh arrays whenever they change: no copy needed)
+        return StepState(self.phase, self._xi, self._landing, ttd,
                          None if self._swing is None else _SIDES[self._swing.swing], self.steps)
 
     def reset(self, meas: Measurement, sample: PatternSample) -> None:
@@ -360,15 +376,27 @@ class Stepper:
     def _may_step(self, now: PatternSample, nxt: PatternSample) -> bool:
         """Standing patterns only (a static sample on both feet)."""
         return (self.config.max_steps > 0 and now.support == "double" and nxt.support == "double"
-                and (now.theta is nxt.theta or np.array_equal(now.theta, nxt.theta))
-                and (now.feet.pos is nxt.feet.pos or np.array_equal(now.feet.pos, nxt.feet.pos)))
+                and (_same(now.theta, nxt.theta) or np.array_equal(now.theta, nxt.theta))
+                and (_same(now.feet.pos, nxt.feet.pos) or np.array_equal(now.feet.pos, nxt.feet.pos)))
 
     def _outside(self, pos: np.ndarray, rot: np.ndarray) -> bool:
         """The capture point outside the feet's polygon scaled by ``trigger_scale`` about
         its centre, by more than ``trigger_margin``."""
-        poly = convex_hull(np.vstack([sole_corners(pos[k], rot[k], self._half[k]) for k in (0, 1)]))
-        c = 0.5 * (pos[0, :2] + pos[1, :2])
-        return edge_margin(poly, c + (self._xi - c) / self.config.trigger_scale) < -self.config.trigger_margin
+        key = (pos.__array_interface__["data"][0], rot.__array_interface__["data"][0])
+        fresh = key == self._trigger_key and (  # a pattern's arrays are read-only: same memory, same numbers
+            not (pos.flags.writeable or rot.flags.writeable)
+            or (np.array_equal(pos, self._trigger_pos) and np.array_equal(rot, self._trigger_rot)))
+        if not fresh:
+            poly = ConvexPolygon(convex_hull(np.vstack([sole_corners(pos[k], rot[k], self._half[k]) for k in (0, 1)])))
+            c = 0.5 * (pos[0, :2] + pos[1, :2])
+            # per edge (nx, ny, offset) as Python floats: the test below is a few scalar operations
+            self._trigger = (tuple(zip(poly._n[:, 0].tolist(), poly._n[:, 1].tolist(), poly._offset.tolist())),
+                             float(c[0]), float(c[1]))
+            self._trigger_key, self._trigger_pos, self._trigger_rot = key, pos.copy(), rot.copy()
+        edges, cx, cy = self._trigger
+        k = 1.0 / self.config.trigger_scale
+        x, y = cx + (float(self._xi[0]) - cx) * k, cy + (float(self._xi[1]) - cy) * k
+        return min(o - nx * x - ny * y for nx, ny, o in edges) < -self.config.trigger_margin
 
     def _take_over(self, now: PatternSample) -> None:
         self._base_sample = now
@@ -381,13 +409,18 @@ class Stepper:
             self._theta_kin = self._stand_theta.copy()
 
     # ------------------------------------------------------------------ planning
-    def _plan(self, stance: int, offset: np.ndarray | None, remaining: float | None = None) -> tuple[np.ndarray, float]:
+    def _plan(self, stance: int, offset: np.ndarray | None, remaining: float | None = None,
+              margin: bool = True) -> tuple[np.ndarray, float]:
         """The landing spot (2,) for a swing of the foot other than ``stance`` from the
-        current capture point, and how far it had to be moved to lie in reach (m)."""
+        current capture point, and (``margin``) how far inside the two soles after
+        touch-down the LIPM puts the capture point then (m; negative: outside)."""
         cfg = self.config
         pos, rot = self._feet_pos, self._feet_rot
-        sole = sole_corners(pos[stance], rot[stance], self._half[stance])
-        p = clamp_to_polygon(convex_hull(sole), self._xi, cfg.cop_inset)
+        # the stance sole's centre of pressure: the point of the sole, shrunk by cop_inset, nearest ξ
+        Rs = rot[stance][:2, :2]
+        h = self._half[stance] - cfg.cop_inset
+        q = Rs.T @ (self._xi - pos[stance, :2])
+        p = pos[stance, :2] + Rs @ np.array([min(max(q[0], -h[0]), h[0]), min(max(q[1], -h[1]), h[1])])
         xi_t = p + (self._xi - p) * math.exp(self._omega * (cfg.swing_time if remaining is None else remaining))
         centre = pos[stance, :2]
         d = xi_t - centre
@@ -399,13 +432,15 @@ class Stepper:
         if offset is not None:
             local = local + np.asarray(offset, dtype=float)[:2]
         poly, inward, sign = self._reach[stance]
-        clipped = clamp_to_polygon(poly, local, cfg.reach_margin)
+        clipped = clamp_to_polygon(poly, local)
         if sign * clipped[1] < sign * inward:
             clipped = np.array([clipped[0], inward])
         spot = centre + R @ clipped
+        if not margin:
+            return spot, math.nan
+        sole = sole_corners(pos[stance], rot[stance], self._half[stance])
         landed = sole_corners(np.array([spot[0], spot[1], pos[stance, 2]]), rot[stance], self._half[1 - stance])
-        margin = edge_margin(convex_hull(np.vstack([sole, landed])), xi_t)
-        return spot, margin
+        return spot, edge_margin(convex_hull(np.vstack([sole, landed])), xi_t)
 
     def _choose(self, offset) -> tuple[int, np.ndarray] | None:
         """The stance foot and landing spot of the step whose predicted capture point
@@ -433,13 +468,15 @@ class Stepper:
         self._landing = spot
         self._landing_yaw = _yaw(self._feet_rot[stance])
         self.phase = "swing"
+        self._ticks = 0
         self.steps += 1
 
     def _update_swing(self, meas: Measurement, t: float, offset) -> None:
         cfg, sw = self.config, self._swing
         s = (t - sw.t0) / cfg.swing_time
-        if s < cfg.freeze:
-            spot = self._plan(1 - sw.swing, offset, (1.0 - s) * cfg.swing_time)[0]
+        self._ticks += 1
+        if s < cfg.freeze and self._ticks % cfg.replan_period == 0:
+            spot = self._plan(1 - sw.swing, offset, (1.0 - s) * cfg.swing_time, margin=False)[0]
             stance = self._feet_pos[1 - sw.swing, :2]
             # the landing spot only moves further out: the capture point's estimate dips while the stance
             # sole tips, and a step cut short is worse than one a little long
@@ -559,7 +596,10 @@ class Stepper:
         return PatternSample(t, self._stand_theta, com, zmp, base.fz, "double", FootTargets(pos, rot), foot)
 
     def _samples(self, meas: Measurement, t_now: float, t_nxt: float) -> tuple[PatternSample, PatternSample]:
-        s_now, s_nxt = self._sample(meas, t_now), self._sample(meas, t_nxt)
+        memo = self._memo
+        hit = memo is not None and memo[0] == t_now and memo[2] == self.phase
+        s_now = memo[1] if hit else self._sample(meas, t_now)  # this tick's sample: the last tick's next one
+        s_nxt = self._sample(meas, t_nxt)
         if self.phase == "settle" and t_now - self._t_settle >= self.config.settle_time:
             self.phase = "stand"
         if self.kinematic:
@@ -567,6 +607,7 @@ class Stepper:
             r = self._solver.solve(self._theta_kin, self._stand_theta, dx, s_nxt.support_foot, s_nxt.feet)
             self._theta_kin = r.theta_ref
             s_nxt = s_nxt._replace(theta=r.theta_ref)
+        self._memo = (t_nxt, s_nxt, self.phase)
         return s_now, s_nxt
 
     def __getattr__(self, name: str) -> Any:
