@@ -101,6 +101,12 @@ class StepConfig:
             taken for nothing; but a step started late is short (default 1.15, measured on
             development grids between 1.1 and 1.18 with the same outcome; 1.26 loses the
             1.1× backward pushes, 1.0 steps and falls where the statue stands on the diagonals).
+        trigger_tilt: also step when the capture point is outside the feet themselves and
+            the soles tip by more than this (rad; 0: never): a push just above the statue's
+            level tips the robot slowly, its capture point creeping past the scaled polygon
+            only when it is too late to step (0.3 s after a 1.05× backward push, the soles
+            at 9°).  Off by default: at 4° (development seed 0) it steps, and falls, on the
+            back diagonals at 1.0× where the statue stands, and loses 1.1× backward.
         cop_inset: the stance sole's centre of pressure assumed this far inside its
             edge in the prediction (m).
         landing_offset: the landing spot this far behind the predicted capture point,
@@ -138,6 +144,7 @@ class StepConfig:
     swing_height: float = 0.015
     trigger_margin: float = 0.0
     trigger_scale: float = 1.15
+    trigger_tilt: float = 0.0
     cop_inset: float = 0.01
     landing_offset: float = 0.02
     capture_tolerance: float = 0.0
@@ -162,6 +169,7 @@ class StepConfig:
             real(getattr(self, name), name, lo=lo, lo_open=lo_open)
         real(self.trigger_margin, "trigger_margin")
         real(self.trigger_scale, "trigger_scale", lo=1.0)
+        real(self.trigger_tilt, "trigger_tilt", lo=0.0, unit="rad")
         real(self.landing_offset, "landing_offset")
         real(self.capture_tolerance, "capture_tolerance")
         real(self.freeze, "freeze", lo=0.0, hi=1.0)
@@ -306,6 +314,7 @@ class Stepper:
         self.steps = 0
         self._now_t = 0.0
         self._force = np.zeros(2)
+        self._tilt = 0.0
         self._trigger_key = None
         self._ticks = 0
         self._memo = None
@@ -349,6 +358,9 @@ class Stepper:
         cv = meas.com_vel
         self._xi = np.array([meas.com[0] + cv[0] / w, meas.com[1] + cv[1] / w])
         self._force = meas.sole_force
+        if self.config.trigger_tilt > 0.0:  # the larger sole tilt (rad): the angle of its normal from vertical
+            r = meas.sole_rot
+            self._tilt = math.acos(min(1.0, float(min(r[0, 2, 2], r[1, 2, 2]))))
         if self.phase == "idle":
             choice = None
             if self._may_step(now, nxt) and self._outside(now.feet.pos, now.feet.rot):
@@ -394,9 +406,15 @@ class Stepper:
                              float(c[0]), float(c[1]))
             self._trigger_key, self._trigger_pos, self._trigger_rot = key, pos.copy(), rot.copy()
         edges, cx, cy = self._trigger
-        k = 1.0 / self.config.trigger_scale
-        x, y = cx + (float(self._xi[0]) - cx) * k, cy + (float(self._xi[1]) - cy) * k
-        return min(o - nx * x - ny * y for nx, ny, o in edges) < -self.config.trigger_margin
+        cfg = self.config
+        xi_x, xi_y = float(self._xi[0]), float(self._xi[1])
+        k = 1.0 / cfg.trigger_scale
+        x, y = cx + (xi_x - cx) * k, cy + (xi_y - cy) * k
+        if min(o - nx * x - ny * y for nx, ny, o in edges) < -cfg.trigger_margin:
+            return True
+        # beyond the feet themselves while the soles already tip: the statue is going over
+        return (cfg.trigger_tilt > 0.0 and min(o - nx * xi_x - ny * xi_y for nx, ny, o in edges) < 0.0
+                and self._tilt > cfg.trigger_tilt)
 
     def _take_over(self, now: PatternSample) -> None:
         self._base_sample = now

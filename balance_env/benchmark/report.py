@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import CONTROLLERS
-from .suites import DISCRIMINATING_SUITES, DRAW_SPLITS, level_unit
+from .suites import DISCRIMINATING_SUITES, DRAW_SPLITS, STEPPING_SUITES, level_unit
 
 __all__ = ["display_name", "markdown_table", "legend", "report", "comparison_table", "draws_label",
            "pooled_markdown", "pooled_report", "pooled_comparison_table"]
@@ -145,10 +145,11 @@ def report(summary: dict, suite: str, seed: int, scenario_list_hash: str, folder
 
 
 def _sensing(summary: dict) -> str:
-    """The sensing a suite's worlds use (the discriminating suites: estimated but for
-    their ``-oracle`` twins; the other suites: the oracle)."""
+    """The sensing a suite's worlds use (the discriminating and the stepping suites:
+    estimated but for the ``-oracle`` twins; the other suites: the oracle)."""
     suite = summary.get("suite", "")
-    return "estimated" if suite in DISCRIMINATING_SUITES and not suite.endswith("-oracle") else "oracle"
+    estimated = (*DISCRIMINATING_SUITES, *STEPPING_SUITES)
+    return "estimated" if suite in estimated and not suite.endswith("-oracle") else "oracle"
 
 
 def _ordered(controllers) -> list[str]:
