@@ -88,6 +88,7 @@ from .pattern import PatternSample
 from .registries import Registry
 from .robot import RobotSpec
 from .sensors import Measurement
+from .stepping import StepConfig, Stepper
 
 __all__ = ["CONTROLLERS", "STEPPING_CONTROLLERS",
            "Controller", "ControllerFactory", "OpenLoop", "OffsetFilter", "make_controller",
@@ -146,8 +147,6 @@ def _stepper(base: str) -> ControllerFactory:
     fields."""
 
     def factory(spec: RobotSpec, **options: Any) -> Controller:
-        from .stepping import StepConfig, Stepper  # (stepping imports this module)
-
         fields = [f.name for f in dataclasses.fields(StepConfig)]
         unknown = sorted(set(options) - set(fields))
         if unknown:

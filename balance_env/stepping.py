@@ -63,7 +63,6 @@ import numpy as np
 
 from .capturability import StepLimits, step_limits
 from .constants import G, tick_or
-from .controllers import Controller
 from .errors import BalanceEnvValueError
 from .options import real
 from .pattern import FootTargets, PatternSample
@@ -78,6 +77,8 @@ __all__ = ["StepConfig", "StepState", "StepRecord", "Stepper", "reach_regions", 
 #: (after a touch-down, back to standing), ``stand`` (standing where the feet landed).
 STEP_PHASES = ("idle", "swing", "settle", "stand")
 _SIDES = ("right", "left")
+#: The least COG height (m) the pendulum's ω is computed from (a guard against a degenerate pattern).
+_MIN_COM_HEIGHT = 0.01
 #: :attr:`StepConfig.settle_reference`'s values.
 SETTLE_REFERENCES = ("hold", "touchdown", "pendulum")
 #: :attr:`StepConfig.touchdown_frame`'s values.
@@ -271,7 +272,7 @@ class _Swing(NamedTuple):
 
 
 class Stepper:
-    """The stepping layer over ``base`` (a :class:`~balance_env.controllers.Controller`).
+    """The stepping layer over ``base`` (any :class:`~balance_env.controllers.Controller`).
 
     Args:
         base: the controller that runs on the (possibly regenerated) pattern.
@@ -287,7 +288,7 @@ class Stepper:
     bit.  Other keywords go to the base controller.
     """
 
-    def __init__(self, base: Controller, spec: RobotSpec, config: StepConfig | None = None, *,
+    def __init__(self, base: Any, spec: RobotSpec, config: StepConfig | None = None, *,
                  kinematic: bool = False, dt: float | None = None):
         self.base, self.spec = base, spec
         self.config = (config or StepConfig()).check()
@@ -330,8 +331,7 @@ class Stepper:
         self._com0 = self._rest0 = self._com1 = None
         self._theta_kin = None
         self._stand_theta = None
-        self._omega = math.sqrt(G / max(float(self.spec.stand_com_height), 1e-3)) \
-            if hasattr(self.spec, "stand_com_height") else None
+        self._omega = None  # from the pattern's COG height, at reset
 
     @property
     def state(self) -> StepState:
@@ -345,9 +345,7 @@ class Stepper:
     def reset(self, meas: Measurement, sample: PatternSample) -> None:
         self.reset_state()
         self._now_t = sample.t
-        if self._omega is None:
-            z = float(sample.com[2] - sample.zmp[2])
-            self._omega = math.sqrt(G / max(z, 1e-3))
+        self._omega = math.sqrt(G / max(float(sample.com[2] - sample.zmp[2]), _MIN_COM_HEIGHT))
         self.base.reset(meas, sample)
 
     # ------------------------------------------------------------------ the tick

@@ -28,7 +28,13 @@ import time
 
 import numpy as np
 
+from balance_env.benchmark.suites import SUITE_WORLD
 from balance_env.capturability import HOAP1_STATUE_LEVELS
+from balance_env.controllers import make_controller
+from balance_env.episode import assemble
+from balance_env.patterns import named_pattern
+from balance_env.pushes import make_push
+from balance_env.robot import hoap1
 
 FACTORS = (1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6)
 
@@ -50,13 +56,6 @@ def scenario(seed: int, di: int, fi: int, k: int) -> tuple[float, int]:
 
 def run(job) -> tuple[bool, int]:
     name, deg, impulse, start, sensor_seed, options = job
-    from balance_env.benchmark.suites import SUITE_WORLD
-    from balance_env.controllers import make_controller
-    from balance_env.episode import assemble
-    from balance_env.patterns import named_pattern
-    from balance_env.pushes import make_push
-    from balance_env.robot import hoap1
-
     spec = hoap1()
     pat = named_pattern(spec, "stand")
     push, _ = make_push(spec, pat, start, impulse, float(np.deg2rad(deg)), "Ns", 0.05)
