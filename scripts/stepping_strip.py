@@ -9,9 +9,11 @@ the statue's critical push (default 1.3× = 3.19 N·s, which topples the statue)
 and renders both from the side at ``--times`` (s after the push).  Drawn on the floor:
 the measured capture point (red), the support polygon of the soles in contact (blue
 lines) and the planned landing spot (green).  Writes ``stepping_strip.png`` (top row the
-stepper, bottom row the reference) into ``--out``.
+stepper, bottom row the reference) into ``--out``; with ``--mp4``, also
+``stepping_step.mp4``: both side by side from 1.3 s to 3.5 s at 50 frames/s (imageio-ffmpeg,
+the ``[video]`` extra).
 
-    MUJOCO_GL=egl python scripts/stepping_strip.py --out docs/
+    MUJOCO_GL=egl python scripts/stepping_strip.py --out docs/ [--mp4]
 """
 
 from __future__ import annotations
@@ -101,6 +103,7 @@ def main(argv=None) -> int:
     ap.add_argument("--times", default="0,0.1,0.2,0.3,0.5,1.0", help="seconds after the push")
     ap.add_argument("--size", default="320x320")
     ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--mp4", action="store_true", help="also the video stepping_step.mp4")
     a = ap.parse_args(argv)
     spec = hoap1()
     w, h = (int(v) for v in a.size.split("x"))
@@ -112,6 +115,13 @@ def main(argv=None) -> int:
     iio.imwrite(path, np.concatenate(rows, axis=0))
     print(f"{path}: {a.controller} (top) and {a.reference} (bottom), {impulse:.2f} N·s forward at {PUSH_AT} s; "
           f"frames at +{', +'.join(map(str, times))} s")
+    if a.mp4:
+        video = [-0.2 + k * 0.02 for k in range(111)]  # 1.3 s .. 3.5 s, 50 frames/s
+        both = [frames(spec, n, impulse, video, w, h) for n in (a.controller, a.reference)]
+        clip = np.stack([np.concatenate(pair, axis=1) for pair in zip(*both)])
+        mp4 = a.out / "stepping_step.mp4"
+        iio.imwrite(mp4, clip, fps=50, codec="libx264")
+        print(f"{mp4}: {len(clip)} frames, {a.controller} (left) and {a.reference} (right)")
     return 0
 
 
