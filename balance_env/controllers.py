@@ -154,7 +154,6 @@ def _stepper(base: str) -> ControllerFactory:
         return Stepper(make_controller(base, spec), spec, StepConfig(**options), kinematic=base == "open_loop")
 
     factory.__name__ = factory.__qualname__ = f"{base}_step"
-    factory.base = base
     return factory
 
 

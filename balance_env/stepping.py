@@ -415,9 +415,8 @@ class Stepper:
                 and self._tilt > cfg.trigger_tilt)
 
     def _take_over(self, now: PatternSample) -> None:
+        """The pattern becomes the layer's own from ``now`` (the feet: set by the decision)."""
         self._base_sample = now
-        self._feet_pos = np.array(now.feet.pos, dtype=float)
-        self._feet_rot = np.array(now.feet.rot, dtype=float)
         self._stand_theta = np.array(now.theta, dtype=float)
         self._swing_com = np.array(now.com, dtype=float)
         self._t_settle = now.t
